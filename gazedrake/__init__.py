@@ -1,0 +1,1 @@
+"""gazedrake: task-driven gaze allocation for a two-armed humanoid on Drake."""

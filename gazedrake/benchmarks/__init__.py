@@ -1,0 +1,1 @@
+"""Benchmark figures, one module per area; scripts/benchmark.py runs them all."""

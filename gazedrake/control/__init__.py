@@ -1,0 +1,1 @@
+"""Low-level control: the arms' option controllers, their policies, the gaze controller."""

@@ -1,0 +1,267 @@
+"""ArmOptionController: runs one arm's options of Table II as discrete events.
+
+When an option ends, the arm's policy picks the next one from the arm's
+Table I state and the current beliefs. The option's palm goal comes from the
+belief about its target, Drake's InverseKinematics turns it into arm angles
+(palm down), and the arm follows a joint-space min-jerk path for a duration
+drawn around the Table II mean. While it moves, a changed estimate of the
+target re-plans the rest of the path. The option ends on the first event
+tick at or after its end time; graspObject and releaseObject end one
+handshake later, when the World has acted on the magnet.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from gazedrake.control import option_execution as execution
+from gazedrake.decision.smdp import (ArmPosition, ArmState, HandStatus,
+                                     Option, TableStatus)
+from gazedrake.immutable import Immutable, frozen_array
+from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.random_streams import stream_rng
+from gazedrake.robot import icub_kinematics as ik
+from gazedrake.robot.min_jerk import min_jerk
+from gazedrake.world.scene import SIDES
+
+IDLE, MOVING, AWAITING_WORLD = "idle", "moving", "awaiting_world"
+WAITING = -2
+"""``option`` of an idle arm whose policy chose to wait."""
+
+HOME_POSTURE = np.deg2rad([-30.0, 60.0, 0.0, 70.0, 0.0, 0.0, 0.0])
+"""Arm angles at the start of a trial: hand lifted beside the table
+(outsideTable)."""
+
+
+@dc.dataclass(frozen=True)
+class ArmControllerState(Immutable):
+    """One arm's controller at one moment. Replaced, never changed."""
+
+    phase: str = IDLE
+    option: int = -1
+    target_id: int = -1
+    t_start: float = 0.0
+    t_end: float = 0.0
+    q_start: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array(HOME_POSTURE))
+    q_goal: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array(HOME_POSTURE))
+    goal: np.ndarray = dc.field(default_factory=lambda: frozen_array([0.0] * 3))
+    """The palm goal from the target's estimate, without the reach error."""
+
+    reach_error: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array([0.0] * 3))
+    reached: bool = True
+    """Whether the move ends within the sensitivity of its goal (IK found a
+    posture and the reach error is small enough)."""
+
+    grip: int = 0
+    arm_position: ArmPosition = ArmPosition.OUTSIDE_TABLE
+    hand_status: HandStatus = HandStatus.EMPTY
+    option_count: int = 0
+    failure_count: int = 0
+    beliefs_version: int = -1
+
+    def arm_state(self, table_status: TableStatus) -> ArmState:
+        return ArmState(self.arm_position, self.hand_status, table_status)
+
+    def q_at(self, time: float) -> np.ndarray:
+        return min_jerk(self.q_start, self.q_goal, time - self.t_start,
+                        max(self.t_end - self.t_start, 1e-9))
+
+
+@dc.dataclass(frozen=True)
+class ArmSettings:
+    """The Scenario's numbers that one arm controller needs."""
+
+    seed: int
+    mean_durations: tuple
+    duration_spread: float
+    reach_error_std: float
+    grasp_sensitivity: float
+    retarget_distance: float
+    geometry: execution.OptionGeometry
+
+
+class ArmOptionController(LeafSystem):
+    """Runs one arm's options and publishes its joint angles.
+
+    .. pydrake_system::
+
+        name: ArmOptionController
+        input_ports:
+        - beliefs
+        - world_state
+        output_ports:
+        - q
+        - palm_position
+        - grip
+        - status
+
+    ``beliefs`` is a ``BeliefSet``; ``world_state`` the World's state (read
+    only for the magnet handshake). ``q`` holds the 7 arm angles, ``status``
+    the ``ArmControllerState``.
+    """
+
+    def __init__(self, *, side, settings: ArmSettings, ik_solver, policy,
+                 event_period, log):
+        super().__init__()
+        self._side = side
+        self._arm = SIDES.index(side)
+        self._settings = settings
+        self._ik = ik_solver
+        self._policy = policy
+        self._log = log
+        self._beliefs = self.DeclareAbstractInputPort(
+            "beliefs", Value(BeliefSet()))
+        self._world = self.DeclareAbstractInputPort("world_state",
+                                                    Value(object()))
+        self._index = self.DeclareAbstractState(Value(ArmControllerState()))
+        state_ticket = {self.abstract_state_ticket(self._index),
+                        self.time_ticket()}
+        self.DeclareVectorOutputPort("q", BasicVector(7), self._CalcQ,
+                                     prerequisites_of_calc=state_ticket)
+        self.DeclareVectorOutputPort(
+            "palm_position", BasicVector(3), self._CalcPalm,
+            prerequisites_of_calc=state_ticket)
+        self._grip_index = self.DeclareDiscreteState(1)
+        self.DeclareStateOutputPort("grip", self._grip_index)
+        self.DeclareStateOutputPort("status", self._index)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            event_period, 0.0, self._Tick)
+
+    def controller_state(self, context) -> ArmControllerState:
+        return context.get_abstract_state(self._index).get_value()
+
+    def palm_position(self, q_arm) -> np.ndarray:
+        """Palm centre in the world frame (iKin forward kinematics)."""
+        pose = ik.X_WORLD_ROOT @ ik.palm_pose_root(self._side, q_arm)
+        return pose[:3, 3]
+
+    def _CalcQ(self, context, output):
+        output.SetFromVector(
+            self.controller_state(context).q_at(context.get_time()))
+
+    def _CalcPalm(self, context, output):
+        q = self.controller_state(context).q_at(context.get_time())
+        output.SetFromVector(self.palm_position(q))
+
+    def _Tick(self, context, state):
+        time = context.get_time()
+        before = current = self.controller_state(context)
+        if current.phase == MOVING:
+            if time >= current.t_end:
+                current = self._end_motion(current, time)
+            else:
+                current = self._retarget(current, context, time)
+        elif current.phase == AWAITING_WORLD:
+            world = self._world.Eval(context)
+            if world.grip_seen[self._arm] == current.grip:
+                current = self._end_hand_option(current, world, time)
+        if current.phase == IDLE:
+            current = self._start_next(current, context, time)
+        if current is not before:
+            state.get_mutable_abstract_state(self._index).set_value(current)
+            state.get_mutable_discrete_state(self._grip_index).SetAtIndex(
+                0, current.grip)
+
+    def _start_next(self, current, context, time):
+        """Asks the policy for the next option; an idle arm asks again only
+        when the beliefs have changed."""
+        beliefs = self._beliefs.Eval(context)
+        if current.option == WAITING and \
+                beliefs.version == current.beliefs_version:
+            return current
+        q_now = current.q_at(time)
+        choice = self._policy.choose(self._side, current, beliefs,
+                                     self.palm_position(q_now))
+        if choice is None:
+            return dc.replace(current, option=WAITING,
+                              beliefs_version=beliefs.version)
+        option, target_id = choice
+        s = self._settings
+        rng = stream_rng(s.seed, f"{self._side}_arm", current.option_count)
+        duration = execution.draw_duration(
+            s.mean_durations[option], s.duration_spread, rng)
+        moves = option != Option.RELEASE_OBJECT
+        error = execution.draw_reach_error(
+            s.reach_error_std if moves else 0.0, rng)
+        goal = self._goal(option, target_id, beliefs, q_now)
+        solution = self._ik.solve(goal + error, q_now) if moves else None
+        q_goal = solution.q_arm if moves else q_now
+        reached = (not moves) or (solution.success and np.linalg.norm(
+            error[:2]) <= s.grasp_sensitivity)
+        self._log.record(time, "option_start", arm=self._side,
+                         option=execution.OPTION_NAMES[option],
+                         target=target_id, goal=goal, duration=duration)
+        return dc.replace(
+            current, phase=MOVING, option=int(option), target_id=target_id,
+            t_start=time, t_end=time + duration, q_start=frozen_array(q_now),
+            q_goal=frozen_array(q_goal), goal=frozen_array(goal),
+            reach_error=frozen_array(error), reached=bool(reached),
+            option_count=current.option_count + 1,
+            beliefs_version=beliefs.version)
+
+    def _goal(self, option, target_id, beliefs: BeliefSet, q_now):
+        target = beliefs.get(target_id) if target_id >= 0 else None
+        position = None if target is None else target.position
+        return execution.palm_goal(option, position, self.palm_position(q_now),
+                                   self._side, self._settings.geometry)
+
+    def _retarget(self, current, context, time):
+        """Re-plans the rest of a targeted move whose target's estimate has
+        moved by more than the re-target distance."""
+        beliefs = self._beliefs.Eval(context)
+        if (beliefs.version == current.beliefs_version
+                or current.option not in execution.TARGETED_OPTIONS
+                or beliefs.get(current.target_id) is None):
+            return current
+        q_now = current.q_at(time)
+        goal = self._goal(current.option, current.target_id, beliefs, q_now)
+        if np.linalg.norm(goal - current.goal) <= \
+                self._settings.retarget_distance:
+            return dc.replace(current, beliefs_version=beliefs.version)
+        solution = self._ik.solve(goal + current.reach_error, q_now)
+        reached = solution.success and np.linalg.norm(
+            current.reach_error[:2]) <= self._settings.grasp_sensitivity
+        self._log.record(time, "retarget", arm=self._side,
+                         target=current.target_id, goal=goal)
+        return dc.replace(
+            current, t_start=time, q_start=frozen_array(q_now),
+            q_goal=frozen_array(solution.q_arm), goal=frozen_array(goal),
+            reached=bool(reached), beliefs_version=beliefs.version)
+
+    def _end_motion(self, current, time):
+        option = Option(current.option)
+        if option == Option.GRASP_OBJECT:
+            return dc.replace(current, phase=AWAITING_WORLD, grip=1)
+        if option == Option.RELEASE_OBJECT:
+            return dc.replace(current, phase=AWAITING_WORLD, grip=0)
+        state = execution.state_after_move(
+            option, current.arm_state(TableStatus.OBJECTS_ON_TABLE),
+            current.reached)
+        return self._finish(current, state, current.reached, time)
+
+    def _end_hand_option(self, current, world, time):
+        if current.option == Option.GRASP_OBJECT:
+            held = world.holding[self._arm] >= 0
+            state = execution.state_after_grasp(
+                current.arm_state(TableStatus.OBJECTS_ON_TABLE), held)
+            return self._finish(dc.replace(current, grip=int(held)), state,
+                                held, time)
+        state = execution.state_after_release(
+            current.arm_state(TableStatus.OBJECTS_ON_TABLE))
+        return self._finish(current, state, True, time)
+
+    def _finish(self, current, state: ArmState, success, time):
+        self._log.record(time, "option_end", arm=self._side,
+                         option=execution.OPTION_NAMES[current.option],
+                         target=current.target_id, success=bool(success),
+                         arm_position=state.arm_position.name,
+                         hand_status=state.hand_status.name)
+        return dc.replace(
+            current, phase=IDLE, arm_position=state.arm_position,
+            hand_status=state.hand_status,
+            failure_count=current.failure_count + (not success))

@@ -1,0 +1,88 @@
+"""How one option of Table II is carried out (plain numpy).
+
+An option takes a 3-D palm goal, lasts a random time around its Table II
+mean, and ends with the palm at the goal plus the controller's reach error.
+Reaching options succeed when that error is within the grasp sensitivity
+(the paper: "all options can fail if the offset between the centre of the
+hand and the desired final position is greater than some threshold");
+graspObject and releaseObject get their outcome from the world's magnet.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+
+from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, Option
+from gazedrake.world.scene import side_xy
+
+OPTION_NAMES = {Option.MOVE_TO_OBJECT: "moveToObject",
+                Option.MOVE_TO_TABLE: "moveToTable",
+                Option.MOVE_TO_CONTAINER: "moveToContainer",
+                Option.GRASP_OBJECT: "graspObject",
+                Option.RELEASE_OBJECT: "releaseObject"}
+
+TARGETED_OPTIONS = (Option.MOVE_TO_OBJECT, Option.GRASP_OBJECT,
+                    Option.MOVE_TO_CONTAINER)
+"""Options whose goal is the current estimate of a target entity; they
+re-target when that estimate moves."""
+
+
+@dc.dataclass(frozen=True)
+class OptionGeometry:
+    """The heights and places that turn a target estimate into a palm
+    goal (from the Scenario's arms, workspace and table)."""
+
+    table_height: float
+    hover_height: float
+    grasp_height: float
+    release_height: float
+    rest_xy_right: tuple
+
+
+def draw_duration(mean: float, spread: float, rng) -> float:
+    """``mean`` times a log-normal factor of unit mean and sigma ``spread``,
+    so that durations are positive and average to the Table II mean."""
+    return float(mean * np.exp(spread * rng.standard_normal()
+                               - spread**2 / 2))
+
+
+def draw_reach_error(std: float, rng) -> np.ndarray:
+    """The controller's final palm error in the table plane (m)."""
+    return np.array([*rng.normal(0.0, std, 2), 0.0]) if std > 0 else \
+        np.zeros(3)
+
+
+def palm_goal(option, target_position, palm_now, side,
+              geometry: OptionGeometry) -> np.ndarray:
+    """The palm goal of ``option`` given the target's estimated centre
+    (``None`` for options without a target)."""
+    release_z = geometry.table_height + geometry.release_height
+    if option == Option.MOVE_TO_OBJECT:
+        return target_position + [0.0, 0.0, geometry.hover_height]
+    if option == Option.GRASP_OBJECT:
+        return target_position + [0.0, 0.0, geometry.grasp_height]
+    if option == Option.MOVE_TO_CONTAINER:
+        return np.array([*target_position[:2], release_z])
+    if option == Option.MOVE_TO_TABLE:
+        return np.array([*side_xy(geometry.rest_xy_right, side), release_z])
+    return np.asarray(palm_now, float).copy()  # releaseObject: stay
+
+
+def state_after_move(option, state: ArmState, success: bool) -> ArmState:
+    """Table I state after a reaching option (moves and graspObject's
+    approach) ends; a failed reach leaves the hand somewhere on the table."""
+    reached = {Option.MOVE_TO_OBJECT: ArmPosition.ON_OBJECT,
+               Option.MOVE_TO_CONTAINER: ArmPosition.ON_CONTAINER,
+               Option.MOVE_TO_TABLE: ArmPosition.ON_TABLE}
+    position = reached[option] if success else ArmPosition.ON_TABLE
+    return dc.replace(state, arm_position=position)
+
+
+def state_after_grasp(state: ArmState, held: bool) -> ArmState:
+    if held:
+        return dc.replace(state, hand_status=HandStatus.GRASPING)
+    return dc.replace(state, arm_position=ArmPosition.ON_TABLE)
+
+
+def state_after_release(state: ArmState) -> ArmState:
+    return dc.replace(state, hand_status=HandStatus.EMPTY)

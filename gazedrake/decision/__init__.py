@@ -1,0 +1,1 @@
+"""High-level decisions: the arm SMDP, Q-MDP option choice and gaze strategies."""

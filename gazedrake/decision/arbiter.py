@@ -1,0 +1,143 @@
+"""GazeArbiter: decides where the one pair of eyes looks next.
+
+Whenever the eyes are free (the gaze has settled and the image of the last
+fixation has been read) the arbiter asks its strategy for the next fixation
+point. The command goes out only after the decision time has passed on the
+simulator clock: ``measured`` charges the wall-clock time of the strategy's
+own computation (as the paper's robot paid for its 0.5 s decisions),
+``fixed`` a set number of seconds, ``zero`` nothing. With ``fixed`` or
+``zero`` a trial is a pure function of its seed.
+"""
+
+import dataclasses as dc
+import time as wall_clock
+
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+
+from gazedrake.control.gaze_controller import FixationCommand, GazeState
+from gazedrake.immutable import Immutable, frozen_array
+from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.detector import DetectionSet
+
+
+@dc.dataclass(frozen=True)
+class Decision:
+    """A strategy's answer: the point to fixate and why."""
+
+    point: tuple
+    entity_id: int = -1
+    """The entity the fixation is for (-1: a search point)."""
+
+    values: dict = dc.field(default_factory=dict)
+    """Whatever the strategy weighed (gains per arm, ...), for the log."""
+
+
+@dc.dataclass(frozen=True)
+class ArbiterState(Immutable):
+    command: FixationCommand = FixationCommand()
+    pending: FixationCommand | None = None
+    release_time: float = 0.0
+    decision_count: int = 0
+
+
+@dc.dataclass(frozen=True)
+class DecisionInputs:
+    """What a strategy may look at."""
+
+    time: float
+    decision_count: int
+    beliefs: BeliefSet
+    arms: dict
+    """Side -> ArmControllerState."""
+
+    gaze: GazeState
+
+
+class GazeArbiter(LeafSystem):
+    """Chooses fixations with a named strategy.
+
+    .. pydrake_system::
+
+        name: GazeArbiter
+        input_ports:
+        - beliefs
+        - right_arm_status
+        - left_arm_status
+        - gaze_state
+        - detections
+        output_ports:
+        - fixation_command
+    """
+
+    def __init__(self, *, strategy, decision_time_mode, fixed_decision_time,
+                 event_period, log):
+        super().__init__()
+        if decision_time_mode not in ("measured", "fixed", "zero"):
+            raise ValueError(f"unknown decision time {decision_time_mode}")
+        self._strategy = strategy
+        self._mode = decision_time_mode
+        self._fixed = fixed_decision_time
+        self._log = log
+        self._beliefs = self.DeclareAbstractInputPort(
+            "beliefs", Value(BeliefSet()))
+        self._arms = {side: self.DeclareAbstractInputPort(
+            f"{side}_arm_status", Value(object()))
+            for side in ("right", "left")}
+        self._gaze = self.DeclareAbstractInputPort("gaze_state",
+                                                   Value(GazeState()))
+        self._detections = self.DeclareAbstractInputPort(
+            "detections", Value(DetectionSet()))
+        self._index = self.DeclareAbstractState(Value(ArbiterState()))
+        self._command_index = self.DeclareAbstractState(
+            Value(FixationCommand()))
+        self.DeclareStateOutputPort("fixation_command", self._command_index)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            event_period, 0.0, self._Tick)
+
+    def arbiter_state(self, context) -> ArbiterState:
+        return context.get_abstract_state(self._index).get_value()
+
+    def _eyes_free(self, context, arbiter: ArbiterState) -> bool:
+        gaze = self._gaze.Eval(context)
+        return (arbiter.pending is None
+                and gaze.fixation_id == arbiter.command.command_id
+                and gaze.settled(context.get_time())
+                and self._detections.Eval(context).fixation_id
+                == gaze.fixation_id)
+
+    def _Tick(self, context, state):
+        time = context.get_time()
+        arbiter = self.arbiter_state(context)
+        if arbiter.pending is not None and time >= arbiter.release_time:
+            arbiter = dc.replace(arbiter, command=arbiter.pending,
+                                 pending=None)
+        elif self._eyes_free(context, arbiter):
+            arbiter = self._decide(context, arbiter, time)
+        else:
+            return
+        state.get_mutable_abstract_state(self._index).set_value(arbiter)
+        state.get_mutable_abstract_state(self._command_index).set_value(
+            arbiter.command)
+
+    def _decide(self, context, arbiter, time) -> ArbiterState:
+        inputs = DecisionInputs(
+            time, arbiter.decision_count, self._beliefs.Eval(context),
+            {side: port.Eval(context) for side, port in self._arms.items()},
+            self._gaze.Eval(context))
+        start = wall_clock.perf_counter()
+        decision = self._strategy.decide(inputs)
+        elapsed = wall_clock.perf_counter() - start
+        charged = {"measured": elapsed, "fixed": self._fixed,
+                   "zero": 0.0}[self._mode]
+        self._log.record(time, "decision", point=decision.point,
+                         entity=decision.entity_id, values=decision.values,
+                         decision_time=charged)
+        command = FixationCommand(arbiter.command.command_id + 1,
+                                  frozen_array(decision.point))
+        arbiter = dc.replace(arbiter, decision_count=arbiter.decision_count
+                             + 1)
+        if charged == 0.0:
+            return dc.replace(arbiter, command=command)
+        return dc.replace(arbiter, pending=command,
+                          release_time=time + charged)

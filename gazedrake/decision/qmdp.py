@@ -1,0 +1,94 @@
+"""Q-MDP option choice over a particle belief (paper §II-D-1, eqs. 2-3).
+
+The learnt Q-values assume the arm knows where things are. At execution time
+the location of the target entity is only known through a particle filter, so
+an option whose success depends on that location is scored per particle
+(eq. 3): ``cost(g, o) = Q(s, o)`` if particle ``g`` lies within the grasp
+sensitivity of where the hand will be, else ``min_o' Q(s, o')`` (the option
+failed). Summing the weights turns this into
+
+    value(o) = p * Q(s, o) + (1 - p) * min_o' Q(s, o'),
+
+where ``p`` is the belief mass within the threshold. Options whose outcome
+does not depend on the target's true location keep ``Q(s, o)``.
+
+Location-dependent options: ``graspObject`` (the object must be under the
+palm) and ``releaseObject`` while grasping (the container must be under the
+palm). Releasing with an empty hand is illegal whatever the belief, so it
+keeps its Q-value. The paper notes that moves can fail too; we keep
+``Q(s, o)`` for them, because ``p_location`` describes the target under the
+hand's current position, which only a grasp or release there depends on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gazedrake.decision.smdp import N_OPTIONS, ArmState, HandStatus, Option
+
+
+def location_dependent_options(state: ArmState) -> np.ndarray:
+    """Boolean mask (5,) of options whose success needs the target under the palm."""
+    mask = np.zeros(N_OPTIONS, dtype=bool)
+    mask[Option.GRASP_OBJECT] = True
+    mask[Option.RELEASE_OBJECT] = state.hand_status == HandStatus.GRASPING
+    return mask
+
+
+def option_values(q: np.ndarray, state: ArmState, p_location: float | np.ndarray) -> np.ndarray:
+    """Eq. 3 values of every option in ``state`` for belief mass(es) ``p_location``.
+
+    ``p_location`` may be a float or an array of any shape with values in
+    [0, 1]; the result has shape ``np.shape(p_location) + (5,)``.
+    """
+    p = np.asarray(p_location, dtype=float)
+    if np.any((p < 0) | (p > 1)) or np.any(np.isnan(p)):
+        raise ValueError("p_location must lie in [0, 1]")
+    q_row = np.asarray(q, dtype=float)[state.index]
+    p_col = p[..., None]
+    failed = q_row.min()
+    mixed = p_col * q_row + (1.0 - p_col) * failed
+    return np.where(location_dependent_options(state), mixed, q_row)
+
+
+def choose_option(q: np.ndarray, state: ArmState, p_location: float) -> tuple[Option, float]:
+    """Q-MDP option (eq. 3) for a single belief mass, with its expected value.
+
+    Ties go to the lowest option index.
+    """
+    if np.ndim(p_location) != 0:
+        raise ValueError("choose_option takes a scalar p_location; use option_values for arrays")
+    values = option_values(q, state, p_location)
+    best = int(np.argmax(values))
+    return Option(best), float(values[best])
+
+
+def particle_mass_within_batch(
+    particles: np.ndarray, weights: np.ndarray, centres: np.ndarray, radius: float
+) -> np.ndarray:
+    """Normalised weight of particles within ``radius`` (inclusive) of each centre.
+
+    ``particles`` (M, P, 2), ``weights`` (M, P), ``centres`` (M, 2) or (2,).
+    Weights are divided by their sum per belief, so unnormalised weights are
+    fine; each belief must have positive total weight. Returns (M,).
+    """
+    particles = np.asarray(particles, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    if particles.ndim != 3 or particles.shape[-1] != 2 or weights.shape != particles.shape[:2]:
+        raise ValueError(f"need particles (M, P, 2) and weights (M, P), got "
+                         f"{particles.shape} and {weights.shape}")
+    offsets = particles - np.asarray(centres, dtype=float).reshape(-1, 1, 2)
+    inside = np.einsum("mpi,mpi->mp", offsets, offsets) <= radius**2
+    total = weights.sum(axis=1)
+    if np.any(total <= 0):
+        raise ValueError("every belief needs a positive total weight")
+    return (weights * inside).sum(axis=1) / total
+
+
+def particle_mass_within(
+    particles: np.ndarray, weights: np.ndarray, centre: np.ndarray, radius: float
+) -> float:
+    """Single-belief form of :func:`particle_mass_within_batch`: (P, 2), (P,), (2,)."""
+    particles = np.asarray(particles, dtype=float)
+    weights = np.asarray(weights, dtype=float)
+    return float(particle_mass_within_batch(particles[None], weights[None], centre, radius)[0])

@@ -1,0 +1,1 @@
+"""Perception: detection, triangulation, observation model and visual memory."""

@@ -1,0 +1,72 @@
+"""Detector: reads the right camera's label image once per fixation."""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageLabel16I
+
+from gazedrake.control.gaze_controller import GazeState
+from gazedrake.immutable import Immutable, frozen_array
+from gazedrake.perception.detection import detect_entities
+
+
+@dc.dataclass(frozen=True)
+class DetectionSet(Immutable):
+    """What one fixation saw."""
+
+    fixation_id: int = 0
+    time: float = -1.0
+    point: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array([1.0, 0.0, 0.0]))
+    head_positions: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array(np.zeros(6)))
+    """The head's true joint angles when the image was taken."""
+
+    detections: tuple = ()
+
+
+class Detector(LeafSystem):
+    """Once the gaze has settled on a new fixation, renders the label image
+    (the only time the camera renders) and records the entities in view.
+
+    .. pydrake_system::
+
+        name: Detector
+        input_ports:
+        - label_image
+        - gaze_state
+        - head_positions
+        output_ports:
+        - detections
+    """
+
+    def __init__(self, *, label_to_entity, event_period, log):
+        super().__init__()
+        self._labels = dict(label_to_entity)
+        self._log = log
+        self._image = self.DeclareAbstractInputPort(
+            "label_image", Value(ImageLabel16I()))
+        self._gaze = self.DeclareAbstractInputPort("gaze_state",
+                                                   Value(GazeState()))
+        self._head = self.DeclareVectorInputPort("head_positions", 6)
+        self._index = self.DeclareAbstractState(Value(DetectionSet()))
+        self.DeclareStateOutputPort("detections", self._index)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            event_period, 0.0, self._Tick)
+
+    def _Tick(self, context, state):
+        gaze = self._gaze.Eval(context)
+        last = context.get_abstract_state(self._index).get_value()
+        time = context.get_time()
+        if gaze.fixation_id == last.fixation_id or not gaze.settled(time):
+            return
+        labels = self._image.Eval(context).data[:, :, 0]
+        detections = detect_entities(labels, self._labels)
+        self._log.record(time, "fixation", fixation=gaze.fixation_id,
+                         point=gaze.point,
+                         seen=[d.entity_id for d in detections])
+        state.get_mutable_abstract_state(self._index).set_value(DetectionSet(
+            gaze.fixation_id, time, gaze.point,
+            frozen_array(self._head.Eval(context)), detections))

@@ -1,0 +1,59 @@
+"""The oracle perception mode: beliefs that are the ground truth.
+
+Serves the scripted policy before perception exists, and the ``oracle``
+upper bound of the experiments, where gaze cannot matter.
+"""
+
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+
+from gazedrake.perception.beliefs import BeliefSet, EntityEstimate
+from gazedrake.world.task import ObjectStatus
+
+
+class OracleBeliefs(LeafSystem):
+    """Publishes the true positions of the containers and of the objects on
+    the table or in a hand as certain beliefs.
+
+    .. pydrake_system::
+
+        name: OracleBeliefs
+        input_ports:
+        - world_state
+        output_ports:
+        - beliefs
+    """
+
+    def __init__(self, *, scene):
+        super().__init__()
+        self._containers = [
+            (e.entity_id, scene.container_positions[e.side])
+            for e in scene.containers.values()]
+        self._object_ids = [e.entity_id for e in scene.objects]
+        self._world = self.DeclareAbstractInputPort("world_state",
+                                                    Value(object()))
+        self._memo = (None, BeliefSet())
+        """The last world snapshot and its beliefs: Drake recomputes this
+        output after every tick, the answer changes only with the world."""
+        self.DeclareAbstractOutputPort(
+            "beliefs", lambda: Value(BeliefSet()), self._CalcBeliefs,
+            prerequisites_of_calc={self._world.ticket()})
+
+    def _CalcBeliefs(self, context, output):
+        world = self._world.Eval(context)
+        if world is not self._memo[0]:
+            self._memo = (world, self._beliefs(world))
+        output.set_value(self._memo[1])
+
+    def _beliefs(self, world) -> BeliefSet:
+        seen = 0.0  # the truth is always current
+        entities = [EntityEstimate.exact(i, "container", p, seen)
+                    for i, p in self._containers]
+        on_table, in_hand = int(ObjectStatus.ON_TABLE), int(
+            ObjectStatus.IN_HAND)
+        for slot, status in enumerate(world.status.tolist()):
+            if status in (on_table, in_hand):
+                entities.append(EntityEstimate.exact(
+                    self._object_ids[slot], "object", world.positions[slot],
+                    seen, held=status == in_hand))
+        return BeliefSet(tuple(entities), world.version)

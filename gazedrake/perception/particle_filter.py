@@ -1,0 +1,339 @@
+"""Particle-filter visual memory (paper Sec. II-B, II-D-2, II-D-3).
+
+Each entity (object or container) on the table has a belief over its (x, y)
+centre, approximated by weighted particles. Beliefs are born on first sight,
+re-weighted by the learnt observation model on every later sight, resampled
+when the weights degenerate, blurred by 1 cm Gaussian noise whenever they go
+unseen for 3 s, pinned to the palm while grasped, and dropped when the object
+is placed.
+
+The per-entity functions are pure: they return a new ``EntityBelief`` and never
+modify their input, so the gaze arbiter can apply imaginary observations to a
+belief without touching the memory. ``VisualMemory`` owns the current beliefs
+and the clock. All randomness comes from the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from gazedrake.perception.observation_model import ObservationModel
+
+MIN_LOG_LIKELIHOOD = math.log(np.finfo(float).tiny)
+"""A particle explains an observation when its log-likelihood is at least this
+(about -708: the likelihood itself is a positive normal float, not zero)."""
+
+ENTITY_KINDS = ("object", "container")
+
+Detection = tuple[int, str, np.ndarray, float]
+"""(entity_id, kind, estimate_xy (2,), centre height z) from the triangulator."""
+
+
+@dataclasses.dataclass(frozen=True)
+class EntityBelief:
+    """Belief over one entity's (x, y) centre; ``height`` is its known centre z.
+
+    ``weights`` sum to one. ``last_seen`` is when it was last observed (or held,
+    or released); ``last_diffused`` is when the unseen-diffusion clock last
+    restarted. ``held`` marks an object in a hand: its particles sit at the palm.
+    Treat the arrays as read-only: the functions below build new beliefs.
+    """
+
+    entity_id: int
+    kind: str
+    height: float
+    particles: np.ndarray
+    weights: np.ndarray
+    last_seen: float
+    last_diffused: float
+    held: bool = False
+
+    def __post_init__(self):
+        if self.kind not in ENTITY_KINDS:
+            raise ValueError(f"kind must be one of {ENTITY_KINDS}, got {self.kind!r}")
+        if self.particles.ndim != 2 or self.particles.shape[1] != 2:
+            raise ValueError("particles must have shape (P, 2)")
+        if self.weights.shape != self.particles.shape[:1]:
+            raise ValueError("weights must have shape (P,)")
+
+    @property
+    def n_particles(self) -> int:
+        return self.weights.size
+
+    @property
+    def mean(self) -> np.ndarray:
+        """Weighted mean (2,)."""
+        return self.weights @ self.particles
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Weighted (population) covariance (2, 2) of the particles."""
+        centred = self.particles - self.mean
+        return (centred * self.weights[:, None]).T @ centred
+
+    @property
+    def position3(self) -> np.ndarray:
+        """Mean centre in 3-D, (x, y, height)."""
+        return np.append(self.mean, self.height)
+
+
+def _uniform(n: int) -> np.ndarray:
+    return np.full(n, 1.0 / n)
+
+
+def _finite_xy(xy) -> np.ndarray:
+    xy = np.asarray(xy, dtype=float).reshape(2)
+    if not np.all(np.isfinite(xy)):
+        raise ValueError(f"position must be finite, got {xy}")
+    return xy
+
+
+def seed_particles(
+    estimate: np.ndarray,
+    height: float,
+    fixation: np.ndarray,
+    model: ObservationModel,
+    n_particles: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Particles (P, 2) that could have produced ``estimate``: estimate - error sample.
+
+    The error Gaussian is looked up at (fixation, estimate): the truth is
+    unknown, and the estimate is the best stand-in for it.
+    """
+    estimate = _finite_xy(estimate)
+    here = np.broadcast_to(np.append(estimate, height), (n_particles, 3))
+    return 2.0 * estimate - model.sample(fixation, here, rng)
+
+
+def birth(
+    entity_id: int,
+    kind: str,
+    estimate: np.ndarray,
+    height: float,
+    fixation: np.ndarray,
+    model: ObservationModel,
+    n_particles: int,
+    rng: np.random.Generator,
+    time: float,
+) -> EntityBelief:
+    """New belief for an entity first seen at ``estimate``, with uniform weights."""
+    particles = seed_particles(estimate, height, fixation, model, n_particles, rng)
+    return EntityBelief(int(entity_id), kind, float(height), particles, _uniform(n_particles), time, time)
+
+
+def effective_sample_size(weights: np.ndarray) -> np.ndarray:
+    """1 / sum(w^2) over the last axis: P for uniform weights, 1 for a single particle."""
+    return 1.0 / np.sum(np.square(weights), axis=-1)
+
+
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Systematic resampling: indices (..., P) drawn with one uniform offset per row.
+
+    Rows of ``weights`` (..., P) are independent filters; each row draws P
+    evenly spaced points u_j = (U + j) / P and picks the particle whose
+    cumulative-weight interval holds u_j. Zero-weight particles are never picked.
+    """
+    weights = np.asarray(weights, dtype=float)
+    n = weights.shape[-1]
+    rows = weights.reshape(-1, n)
+    cumulative = np.cumsum(rows, axis=1)
+    cumulative /= cumulative[:, -1:]
+    offsets = np.arange(rows.shape[0])[:, None]
+    points = (rng.random((rows.shape[0], 1)) + np.arange(n)) / n
+    flat = np.searchsorted((cumulative + offsets).ravel(), (points + offsets).ravel(), side="right")
+    indices = np.minimum(flat.reshape(rows.shape) - offsets * n, n - 1)
+    return indices.reshape(weights.shape)
+
+
+def reweight(weights: np.ndarray, log_likelihoods: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Posterior weights and which rows the observation is explained in, over the last axis.
+
+    Multiplies ``weights`` (..., P) by exp(``log_likelihoods``) and normalises
+    in log space, so tiny likelihoods do not underflow. Non-finite
+    log-likelihoods count as zero likelihood. A row is explained when some
+    particle of positive weight reaches MIN_LOG_LIKELIHOOD; unexplained rows
+    keep their input weights (the caller re-seeds them).
+    """
+    weights = np.asarray(weights, dtype=float)
+    ll = np.where(np.isfinite(log_likelihoods), log_likelihoods, -np.inf)
+    explained = np.max(np.where(weights > 0, ll, -np.inf), axis=-1) >= MIN_LOG_LIKELIHOOD
+    with np.errstate(divide="ignore"):
+        log_prior = np.log(weights)
+    log_w = np.where(explained[..., None], log_prior + ll, log_prior)
+    unnormalised = np.exp(log_w - np.max(log_w, axis=-1, keepdims=True))
+    return unnormalised / np.sum(unnormalised, axis=-1, keepdims=True), explained
+
+
+def update(
+    belief: EntityBelief,
+    observation: np.ndarray,
+    fixation: np.ndarray,
+    model: ObservationModel,
+    rng: np.random.Generator,
+) -> EntityBelief:
+    """Belief after observing the entity at ``observation`` (2,) while fixating ``fixation`` (3,)."""
+    return update_many([belief], [observation], fixation, model, rng)[0]
+
+
+def update_many(
+    beliefs: Sequence[EntityBelief],
+    observations: Iterable[np.ndarray],
+    fixation: np.ndarray,
+    model: ObservationModel,
+    rng: np.random.Generator,
+) -> list[EntityBelief]:
+    """``update`` for several entities seen in one fixation, with one batched model query.
+
+    Per entity: weights times the likelihood of its observation under each
+    particle (cell looked up at the fixation and that particle), normalised;
+    if no particle explains the observation the belief is re-seeded around it
+    with uniform weights; otherwise it is systematically resampled when the
+    effective sample size falls below P / 2. All beliefs must have the same P.
+    """
+    if not beliefs:
+        return []
+    observations = np.stack([_finite_xy(o) for o in observations])
+    n = beliefs[0].n_particles
+    if any(b.n_particles != n for b in beliefs):
+        raise ValueError("update_many needs beliefs with equal particle counts")
+    particles = np.stack([b.particles for b in beliefs])
+    heights = np.repeat([b.height for b in beliefs], n)
+    positions = np.column_stack([particles.reshape(-1, 2), heights])
+    ll = model.log_likelihood(np.repeat(observations, n, axis=0), fixation, positions)
+    weights, explained = reweight(np.stack([b.weights for b in beliefs]), ll.reshape(len(beliefs), n))
+    degenerate = explained & (effective_sample_size(weights) < n / 2)
+    if degenerate.any():
+        picks = systematic_resample(weights[degenerate], rng)
+        particles[degenerate] = np.take_along_axis(particles[degenerate], picks[..., None], axis=1)
+        weights[degenerate] = 1.0 / n
+    for i in np.flatnonzero(~explained):
+        b = beliefs[i]
+        particles[i] = seed_particles(observations[i], b.height, fixation, model, n, rng)
+        weights[i] = 1.0 / n
+    return [dataclasses.replace(b, particles=p, weights=w) for b, p, w in zip(beliefs, particles, weights)]
+
+
+def diffuse(belief: EntityBelief, sigma: float, rng: np.random.Generator) -> EntityBelief:
+    """Belief with N(0, sigma^2 I) noise added to every particle."""
+    noise = sigma * rng.standard_normal(belief.particles.shape)
+    return dataclasses.replace(belief, particles=belief.particles + noise)
+
+
+def pinned(belief: EntityBelief, xy: np.ndarray, time: float, held: bool) -> EntityBelief:
+    """Belief with every particle at ``xy`` (known exactly), uniform weights, clocks at ``time``."""
+    particles = np.broadcast_to(_finite_xy(xy), belief.particles.shape).copy()
+    return dataclasses.replace(
+        belief, particles=particles, weights=_uniform(belief.n_particles),
+        last_seen=time, last_diffused=time, held=held,
+    )
+
+
+class VisualMemory:
+    """The robot's visual memory: one particle-filter belief per entity seen so far.
+
+    ``diffusion_std`` and ``unseen_interval`` give the paper's rule "if an
+    entity is not seen for 3 s, Gaussian noise with zero mean and 1 cm std is
+    added": noise is added once ``unseen_interval`` after the entity was last
+    seen and again after every further ``unseen_interval`` it stays unseen
+    (n due applications are drawn at once as one N(0, n sigma^2 I) step, which
+    has the same distribution). Held objects never diffuse.
+
+    Time only moves forward; every time-stamped call first advances the clock.
+    """
+
+    def __init__(
+        self,
+        model: ObservationModel,
+        n_particles: int = 500,
+        *,
+        rng: np.random.Generator,
+        diffusion_std: float = 0.01,
+        unseen_interval: float = 3.0,
+    ):
+        if n_particles < 1 or unseen_interval <= 0 or diffusion_std < 0:
+            raise ValueError("need n_particles >= 1, unseen_interval > 0, diffusion_std >= 0")
+        self.model = model
+        self.n_particles = n_particles
+        self.rng = rng
+        self.diffusion_std = diffusion_std
+        self.unseen_interval = unseen_interval
+        self.time = -math.inf
+        self._beliefs: dict[int, EntityBelief] = {}
+
+    def __len__(self) -> int:
+        return len(self._beliefs)
+
+    def __contains__(self, entity_id: int) -> bool:
+        return entity_id in self._beliefs
+
+    def __getitem__(self, entity_id: int) -> EntityBelief:
+        return self._beliefs[entity_id]
+
+    def beliefs(self) -> list[EntityBelief]:
+        """All beliefs, sorted by entity id."""
+        return [self._beliefs[k] for k in sorted(self._beliefs)]
+
+    def advance_to(self, time: float) -> None:
+        """Move the clock to ``time``, diffusing every non-held belief whose unseen interval(s) elapsed."""
+        if time < self.time:
+            raise ValueError(f"time runs forward: {time} < {self.time}")
+        self.time = time
+        for entity_id, b in self._beliefs.items():
+            due = 0 if b.held else math.floor((time - b.last_diffused) / self.unseen_interval + 1e-9)
+            if due > 0:
+                diffused = diffuse(b, self.diffusion_std * math.sqrt(due), self.rng)
+                self._beliefs[entity_id] = dataclasses.replace(
+                    diffused, last_diffused=b.last_diffused + due * self.unseen_interval
+                )
+
+    def observe(self, time: float, fixation: np.ndarray, detections: Iterable[Detection]) -> None:
+        """Incorporate the entities detected in one fixation at ``time``.
+
+        Unknown ids are born, known ones updated (one batched model query),
+        and both get ``last_seen = time``. Detections of a held object are
+        ignored: its position is the palm, known better than any estimate.
+        """
+        self.advance_to(time)
+        detections = list(detections)
+        ids = [int(d[0]) for d in detections]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"duplicate entity ids in one observation: {ids}")
+        born = [
+            birth(i, kind, estimate, height, fixation, self.model, self.n_particles, self.rng, time)
+            for i, (_, kind, estimate, height) in zip(ids, detections)
+            if i not in self._beliefs
+        ]
+        tracked = [
+            (self._beliefs[i], d[2]) for i, d in zip(ids, detections)
+            if i in self._beliefs and not self._beliefs[i].held
+        ]
+        updated = update_many([b for b, _ in tracked], [o for _, o in tracked], fixation, self.model, self.rng)
+        for b in updated:
+            self._beliefs[b.entity_id] = dataclasses.replace(b, last_seen=time, last_diffused=time)
+        for b in born:
+            self._beliefs[b.entity_id] = b
+
+    def hold(self, entity_id: int, palm_xy: np.ndarray, time: float) -> None:
+        """A grasped object's belief is the palm: all particles at ``palm_xy``, held, not diffused.
+
+        Call again whenever the palm moves; each call refreshes ``last_seen``.
+        """
+        self.advance_to(time)
+        b = self._beliefs[entity_id]
+        if b.kind != "object":
+            raise ValueError(f"only objects can be held, entity {entity_id} is a {b.kind}")
+        self._beliefs[entity_id] = pinned(b, palm_xy, time, held=True)
+
+    def release(self, entity_id: int, xy: np.ndarray, time: float) -> None:
+        """An object dropped on the table at ``xy`` (the palm position): pinned there, no longer held."""
+        self.advance_to(time)
+        self._beliefs[entity_id] = pinned(self._beliefs[entity_id], xy, time, held=False)
+
+    def remove(self, entity_id: int) -> None:
+        """Forget an entity (a placed object leaves the table and the memory)."""
+        del self._beliefs[entity_id]

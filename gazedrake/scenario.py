@@ -1,0 +1,296 @@
+"""The one input of the diagram: a ``Scenario``, loaded from YAML.
+
+Every field has a default that reproduces the paper's set-up (section III:
+5-minute trials, a new object every 60 s and after every placement, 1 cm
+grasp sensitivity, Table II option times, iCub_SIM camera). A scenario file
+names only what it changes; ``LoadScenario`` fills in the rest and checks the
+values, so that a bad file gives one line that names the field.
+
+World frame: x forward, y left, z up, origin at the iCub root (the iCub root
+frame turned by 180 degrees about z; see ``robot.icub_kinematics``).
+"""
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.schema import Rotation, Transform
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+from pydrake.systems.sensors import CameraConfig
+
+
+@dc.dataclass
+class TableConfig:
+    """The table the robot works at (a box welded to the world)."""
+
+    centre_xy: list[float] = dc.field(default_factory=lambda: [0.27, 0.0])
+    """Centre of the table top in the world x-y plane (m). The only place the
+    robot knows without looking."""
+
+    top_height: float = 0.0
+    """Height of the top surface in the world frame (m). The top's size is
+    the model's (``models/table.sdf``)."""
+
+
+@dc.dataclass
+class WorkspaceConfig:
+    """Where things are on the table, for the right side; the left side is
+    its mirror image in y. The spawn region lies inside the region the right
+    palm reaches palm-down (tests/test_arm_ik.py checks it by IK)."""
+
+    spawn_x: list[float] = dc.field(default_factory=lambda: [0.20, 0.30])
+    """Range of x where new objects appear (m)."""
+
+    spawn_y: list[float] = dc.field(default_factory=lambda: [-0.16, -0.04])
+    """Range of y where new objects appear on the right side (m)."""
+
+    container_xy: list[float] = dc.field(
+        default_factory=lambda: [0.24, -0.24])
+    """Centre of the right container (m)."""
+
+    rest_xy: list[float] = dc.field(default_factory=lambda: [0.22, -0.10])
+    """Where moveToTable takes the right palm (m)."""
+
+    min_object_spacing: float = 0.06
+    """Smallest distance between a new object and any object on the table
+    (m); spawning retries until it holds."""
+
+
+@dc.dataclass
+class TaskConfig:
+    """The pick-and-place task and its magnet grasp."""
+
+    grasp_sensitivity: float = 0.01
+    """Largest palm-to-object offset in the table plane at which the magnet
+    grasp holds, and at which reaching options count as successful (m). The
+    paper runs 0.01 and 0.02."""
+
+    spawn_period: float = 60.0
+    """A new object appears every this many seconds (s)."""
+
+    initial_objects: int = 2
+    """Objects on the table at time zero."""
+
+    max_objects: int = 24
+    """Size of the object pool: the most objects one trial can spawn."""
+
+    seconds_per_trial: float = 300.0
+    """Length of one trial on the simulator clock (s)."""
+
+
+@dc.dataclass
+class ArmConfig:
+    """The option controllers of both arms (Table II)."""
+
+    option_mean_durations: list[float] = dc.field(
+        default_factory=lambda: [2.65, 2.95, 3.25, 2.87, 1.0])
+    """Mean durations of moveToObject, moveToTable, moveToContainer,
+    graspObject and releaseObject (s, Table II)."""
+
+    duration_spread: float = 0.1
+    """Relative spread of option durations: each is the mean times a
+    log-normal factor with this sigma and unit mean."""
+
+    reach_error_std: float = 0.003
+    """Standard deviation per axis of the palm's error in the table plane at
+    the end of a move (m); about 0.5 cm mean radial error with the default
+    as the iCub controllers have."""
+
+    hover_height: float = 0.06
+    """Palm height above an object's centre after moveToObject (m)."""
+
+    grasp_height: float = 0.03
+    """Palm height above an object's centre for graspObject (m)."""
+
+    release_height: float = 0.08
+    """Palm height above the table for moveToContainer and moveToTable (m)."""
+
+    retarget_distance: float = 0.002
+    """A move re-plans when its goal moves further than this (m)."""
+
+
+@dc.dataclass
+class GazeConfig:
+    """The gaze controller (iKinGazeCtrl trajectory times)."""
+
+    eyes_time: float = 0.25
+    """Duration of the eyes' min-jerk move (s)."""
+
+    neck_time: float = 0.75
+    """Duration of the neck's min-jerk move (s); the gaze is settled and the
+    image is read when both have finished."""
+
+    min_fixation_time: float = 0.3
+    """Shortest time from one fixation command to reading its image (s):
+    the eyes' saccade, the image transfer and the detection. A fixation of
+    the point already fixated costs this much and no more."""
+
+
+@dc.dataclass
+class ArbiterConfig:
+    """The gaze arbiter."""
+
+    strategy: str = "arm_targets"
+    """Gaze strategy by name; see ``decision.strategies``."""
+
+    decision_time: str = "measured"
+    """What a decision costs on the simulator clock: "measured" (the
+    wall-clock time of the strategy's computation, as in the paper),
+    "fixed" (``fixed_decision_time``) or "zero"."""
+
+    fixed_decision_time: float = 0.0
+    """Seconds charged per decision when ``decision_time`` is "fixed"."""
+
+
+@dc.dataclass
+class PerceptionConfig:
+    """How the robot knows where things are."""
+
+    mode: str = "oracle"
+    """"oracle" (ground truth: gaze cannot matter)."""
+
+
+@dc.dataclass
+class PolicyConfig:
+    """How each arm picks its next option."""
+
+    name: str = "scripted"
+    """"scripted" (the fixed pick-and-place sequence)."""
+
+
+def _default_camera() -> CameraConfig:
+    """The iCub_SIM right-eye camera: 320x240, 50 degrees vertical."""
+    return CameraConfig(
+        name="right_eye", width=320, height=240,
+        focal=CameraConfig.FovDegrees(y=50.0),
+        clipping_near=0.04, clipping_far=10.0,
+        X_PB=Transform(base_frame="humanoid::right_eye_camera"),
+        renderer_name="vtk", renderer_class="RenderEngineVtk",
+        rgb=True, label=True, depth=False, lcm_bus="opt_out")
+
+
+@dc.dataclass
+class ReplayConfig:
+    """The Meshcat replay."""
+
+    frames_per_second: float = 10.0
+    """Frames per simulated second in the recorded replay."""
+
+
+@dc.dataclass
+class Scenario:
+    """Everything that defines one trial and the diagram that runs it."""
+
+    random_seed: int = 0
+    """Seeds every random draw of the trial (spawns, option durations, reach
+    errors, observation noise, strategies)."""
+
+    event_period: float = 0.01
+    """Period of the event clock that every system checks (s); the iCub
+    controllers run at 10 ms. Event times are rounded up to it."""
+
+    table: TableConfig = dc.field(default_factory=TableConfig)
+    workspace: WorkspaceConfig = dc.field(default_factory=WorkspaceConfig)
+    task: TaskConfig = dc.field(default_factory=TaskConfig)
+    arms: ArmConfig = dc.field(default_factory=ArmConfig)
+    gaze: GazeConfig = dc.field(default_factory=GazeConfig)
+    arbiter: ArbiterConfig = dc.field(default_factory=ArbiterConfig)
+    perception: PerceptionConfig = dc.field(default_factory=PerceptionConfig)
+    policy: PolicyConfig = dc.field(default_factory=PolicyConfig)
+    camera: CameraConfig = dc.field(default_factory=_default_camera)
+    replay: ReplayConfig = dc.field(default_factory=ReplayConfig)
+
+
+STRATEGY_NAMES = ("arm_targets",)
+PERCEPTION_MODES = ("oracle",)
+POLICY_NAMES = ("scripted",)
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value that cannot be used; the message is one
+    line naming the field."""
+
+
+def _check_positive(name, value, allow_zero=False):
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        bound = "non-negative" if allow_zero else "positive"
+        raise ScenarioError(f"{name} must be {bound}, got {value}")
+
+
+def _check_choice(name, value, choices):
+    if value not in choices:
+        raise ScenarioError(f"{name} must be one of {', '.join(choices)}; "
+                            f"got {value!r}")
+
+
+def _check_range(name, values):
+    if len(values) != 2 or not values[0] <= values[1]:
+        raise ScenarioError(f"{name} must be [low, high], got {values}")
+
+
+def ValidateScenario(scenario: Scenario) -> Scenario:
+    """Checks the values a YAML schema cannot; returns the scenario."""
+    task, arms, gaze = scenario.task, scenario.arms, scenario.gaze
+    _check_positive("task.grasp_sensitivity", task.grasp_sensitivity)
+    _check_positive("task.spawn_period", task.spawn_period)
+    _check_positive("task.seconds_per_trial", task.seconds_per_trial, True)
+    _check_positive("task.max_objects", task.max_objects)
+    if not 0 <= task.initial_objects <= task.max_objects:
+        raise ScenarioError("task.initial_objects must be in "
+                            f"[0, task.max_objects], got "
+                            f"{task.initial_objects}")
+    _check_positive("event_period", scenario.event_period)
+    _check_positive("gaze.eyes_time", gaze.eyes_time)
+    _check_positive("gaze.neck_time", gaze.neck_time)
+    _check_positive("gaze.min_fixation_time", gaze.min_fixation_time, True)
+    _check_positive("arms.duration_spread", arms.duration_spread, True)
+    _check_positive("arms.reach_error_std", arms.reach_error_std, True)
+    if len(arms.option_mean_durations) != 5:
+        raise ScenarioError("arms.option_mean_durations needs 5 values")
+    for value in arms.option_mean_durations:
+        _check_positive("arms.option_mean_durations", value)
+    _check_choice("arbiter.decision_time", scenario.arbiter.decision_time,
+                  ("measured", "fixed", "zero"))
+    _check_positive("arbiter.fixed_decision_time",
+                    scenario.arbiter.fixed_decision_time, True)
+    _check_choice("arbiter.strategy", scenario.arbiter.strategy,
+                  STRATEGY_NAMES)
+    _check_choice("perception.mode", scenario.perception.mode,
+                  PERCEPTION_MODES)
+    _check_choice("policy.name", scenario.policy.name, POLICY_NAMES)
+    _check_range("workspace.spawn_x", scenario.workspace.spawn_x)
+    _check_range("workspace.spawn_y", scenario.workspace.spawn_y)
+    return scenario
+
+
+def LoadScenario(*, filename=None, data=None) -> Scenario:
+    """Loads a scenario from a YAML file and/or string (the string applies
+    on top of the file), validates it, and raises ``ScenarioError`` with a
+    one-line message on any problem."""
+    scenario = Scenario()
+    try:
+        if filename is not None:
+            scenario = yaml_load_typed(schema=Scenario, filename=str(filename),
+                                       defaults=scenario)
+        if data is not None:
+            scenario = yaml_load_typed(schema=Scenario, data=data,
+                                       defaults=scenario)
+    except FileNotFoundError as error:
+        raise ScenarioError(f"no scenario file {filename}") from error
+    except (RuntimeError, TypeError, ValueError) as error:
+        raise ScenarioError(_one_line(error)) from error
+    return ValidateScenario(scenario)
+
+
+def _one_line(error: Exception) -> str:
+    return " ".join(str(error).split())
+
+
+def ScenarioToYaml(scenario: Scenario) -> str:
+    """The scenario as YAML, every field written out (for logs and data
+    files that must record what made them)."""
+    return yaml_dump_typed(scenario)
+
+
+DEFAULT_SCENARIO_FILE = (Path(__file__).resolve().parent.parent
+                         / "scenarios" / "paper.yaml")

@@ -1,0 +1,1 @@
+"""The simulated world: the scene models, the ground-truth task and its system."""

@@ -1,0 +1,186 @@
+"""Ground truth of the pick-and-place task (plain numpy).
+
+Where every object really is, which hand holds it, what fell into which
+container, and the rules of the paper's task: a new object every
+``spawn_period`` seconds and after every correct placement, at a random spot
+of a random side's spawn region; the magnet grasp, which holds only when the
+palm centre is within ``grasp_sensitivity`` of the object's centre in the
+table plane and the hand is empty; and release, which places the object when
+the palm is over its side's container (inside the container's footprint),
+lets it fall on the table where the palm is otherwise, or drops it off the
+table when the palm is beyond the table's edge.
+"""
+
+import dataclasses as dc
+from enum import IntEnum
+
+import numpy as np
+
+from gazedrake.immutable import Immutable, frozen_array
+from gazedrake.world.scene import SIDES, side_xy
+from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
+
+
+class ObjectStatus(IntEnum):
+    INACTIVE = 0
+    ON_TABLE = 1
+    IN_HAND = 2
+    PLACED = 3
+    DROPPED = 4
+
+
+@dc.dataclass(frozen=True)
+class TaskRules:
+    """The numbers of the task, taken from the Scenario at build time."""
+
+    seed: int
+    table_height: float
+    table_bounds: np.ndarray
+    spawn_x: tuple
+    spawn_y_right: tuple
+    container_xy: dict
+    grasp_sensitivity: float
+    spawn_period: float
+    min_spacing: float
+    grasp_height: float
+    """Height of the palm centre above a held object's centre."""
+
+    def object_height(self) -> float:
+        return self.table_height + OBJECT_RADIUS
+
+
+@dc.dataclass(frozen=True)
+class WorldState(Immutable):
+    """The ground truth at one moment. Replaced, never changed."""
+
+    status: np.ndarray
+    """ObjectStatus per pool slot."""
+
+    positions: np.ndarray
+    """(N, 3) object centres; for a held object, where it was grasped."""
+
+    side: np.ndarray
+    """Spawn side per slot: 0 right, 1 left, -1 none."""
+
+    holding: np.ndarray
+    """Slot held by each arm (right, left), -1 for an empty hand."""
+
+    grip_seen: np.ndarray
+    """The last grip command of each arm that the world has acted on."""
+
+    next_spawn_time: float
+    spawn_count: int
+    placed_count: int
+    dropped_count: int
+    version: int = 0
+    """Counts changes: every ``replace`` makes a higher version."""
+
+    def replace(self, **changes) -> "WorldState":
+        frozen = {k: frozen_array(v, getattr(self, k).dtype)
+                  for k, v in changes.items()
+                  if isinstance(getattr(self, k), np.ndarray)}
+        return dc.replace(self, **{**changes, **frozen},
+                          version=self.version + 1)
+
+    def objects_with(self, status: ObjectStatus) -> np.ndarray:
+        return np.flatnonzero(self.status == status)
+
+
+def initial_world(pool_size: int, rules: TaskRules) -> WorldState:
+    """An empty table; the first spawns come from ``spawn_initial``."""
+    return WorldState(
+        status=frozen_array(np.zeros(pool_size), int),
+        positions=frozen_array(np.zeros((pool_size, 3))),
+        side=frozen_array(-np.ones(pool_size), int),
+        holding=frozen_array([-1, -1], int),
+        grip_seen=frozen_array([0, 0], int),
+        next_spawn_time=rules.spawn_period, spawn_count=0, placed_count=0,
+        dropped_count=0)
+
+
+def _spawn_point(rules, rng, side, occupied) -> np.ndarray:
+    """A random point of ``side``'s spawn region, away from ``occupied``
+    (tries 100 times, then takes the last draw)."""
+    y_range = np.sort([side_xy([0, y], side)[1] for y in rules.spawn_y_right])
+    for _ in range(100):
+        xy = np.array([rng.uniform(*rules.spawn_x), rng.uniform(*y_range)])
+        if len(occupied) == 0 or np.min(np.linalg.norm(
+                occupied[:, :2] - xy, axis=1)) >= rules.min_spacing:
+            break
+    return np.array([*xy, rules.object_height()])
+
+
+def spawn(world: WorldState, rules: TaskRules, rng):
+    """Puts a new object on a random side; returns (world, slot) with slot
+    -1 when the pool is used up."""
+    free = world.objects_with(ObjectStatus.INACTIVE)
+    if len(free) == 0:
+        return world, -1
+    slot = int(free[0])
+    side_index = int(rng.integers(2))
+    on_table = world.positions[world.objects_with(ObjectStatus.ON_TABLE)]
+    point = _spawn_point(rules, rng, SIDES[side_index], on_table)
+    status, positions, side = (world.status.copy(), world.positions.copy(),
+                               world.side.copy())
+    status[slot], positions[slot], side[slot] = (
+        ObjectStatus.ON_TABLE, point, side_index)
+    return world.replace(status=status, positions=positions, side=side,
+                         spawn_count=world.spawn_count + 1), slot
+
+
+def grasp(world: WorldState, rules: TaskRules, arm: int, palm):
+    """The magnet: the nearest object on the table within the sensitivity
+    of the palm centre (table plane) sticks to an empty hand. Returns
+    (world, slot or -1)."""
+    candidates = world.objects_with(ObjectStatus.ON_TABLE)
+    if world.holding[arm] >= 0 or len(candidates) == 0:
+        return world, -1
+    offsets = np.linalg.norm(world.positions[candidates, :2] - palm[:2],
+                             axis=1)
+    best = int(np.argmin(offsets))
+    if offsets[best] > rules.grasp_sensitivity:
+        return world, -1
+    slot = int(candidates[best])
+    status, holding = world.status.copy(), world.holding.copy()
+    status[slot], holding[arm] = ObjectStatus.IN_HAND, slot
+    return world.replace(status=status, holding=holding), slot
+
+
+def release_outcome(rules: TaskRules, arm: int, palm) -> str:
+    """Where an object let go at ``palm`` ends: "placed" over the arm's own
+    container, "on_table" over the table, "dropped" beyond it."""
+    container = rules.container_xy[SIDES[arm]]
+    if np.all(np.abs(np.asarray(palm[:2]) - container)
+              <= np.array(CONTAINER_SIZE[:2]) / 2):
+        return "placed"
+    bounds = rules.table_bounds
+    inside = (bounds[0, 0] <= palm[0] <= bounds[0, 1]
+              and bounds[1, 0] <= palm[1] <= bounds[1, 1])
+    return "on_table" if inside else "dropped"
+
+
+def release(world: WorldState, rules: TaskRules, arm: int, palm):
+    """Lets go of the held object; returns (world, slot, outcome), outcome
+    None when the hand was empty."""
+    slot = int(world.holding[arm])
+    if slot < 0:
+        return world, slot, None
+    outcome = release_outcome(rules, arm, palm)
+    status, positions, holding = (world.status.copy(),
+                                  world.positions.copy(),
+                                  world.holding.copy())
+    holding[arm] = -1
+    if outcome == "placed":
+        status[slot] = ObjectStatus.PLACED
+        positions[slot] = [*rules.container_xy[SIDES[arm]],
+                           rules.object_height()]
+    elif outcome == "on_table":
+        status[slot] = ObjectStatus.ON_TABLE
+        positions[slot] = [palm[0], palm[1], rules.object_height()]
+    else:
+        status[slot] = ObjectStatus.DROPPED
+    world = world.replace(
+        status=status, positions=positions, holding=holding,
+        placed_count=world.placed_count + (outcome == "placed"),
+        dropped_count=world.dropped_count + (outcome == "dropped"))
+    return world, slot, outcome

@@ -1,0 +1,127 @@
+"""The World system: the ground truth of the task as a Drake LeafSystem.
+
+A thin adapter around ``world.task``: on every tick of the event clock it
+spawns on schedule, and acts on each arm's grip command once (closing
+grasps, opening releases); its state is a ``WorldState``.
+"""
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import BasicVector, LeafSystem
+
+from gazedrake.random_streams import stream_rng
+from gazedrake.world import task
+from gazedrake.world.scene import PARKED_POSITION, SIDES
+
+
+class World(LeafSystem):
+    """Ground truth: where the objects are and what the hands hold.
+
+    .. pydrake_system::
+
+        name: World
+        input_ports:
+        - right_grip
+        - left_grip
+        - right_palm_position
+        - left_palm_position
+        output_ports:
+        - state
+        - object_positions
+
+    ``*_grip`` is 1 while an arm's magnet is on; ``*_palm_position`` the
+    palm centre in the world frame. ``state`` is the ``WorldState``;
+    ``object_positions`` the pool's free-body positions (quaternion, xyz per
+    object) for the plant, held objects riding on their palm.
+    """
+
+    def __init__(self, *, rules: task.TaskRules, pool_size: int,
+                 initial_objects: int, event_period: float, log):
+        super().__init__()
+        self._rules = rules
+        self._initial_objects = initial_objects
+        self._log = log
+        self._grip = [self.DeclareVectorInputPort(f"{side}_grip", 1)
+                      for side in SIDES]
+        self._palm = [self.DeclareVectorInputPort(
+            f"{side}_palm_position", 3) for side in SIDES]
+        self._state_index = self.DeclareAbstractState(
+            Value(task.initial_world(pool_size, rules)))
+        self.DeclareStateOutputPort("state", self._state_index)
+        self.DeclareVectorOutputPort(
+            "object_positions", BasicVector(7 * pool_size),
+            self._CalcObjectPositions,
+            prerequisites_of_calc={
+                self.abstract_state_ticket(self._state_index),
+                *[p.ticket() for p in self._palm]})
+        self.DeclareInitializationUnrestrictedUpdateEvent(self._Initialize)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            event_period, 0.0, self._Tick)
+
+    def world_state(self, context) -> task.WorldState:
+        return context.get_abstract_state(self._state_index).get_value()
+
+    def _Initialize(self, context, state):
+        world = self.world_state(context)
+        for _ in range(self._initial_objects):
+            world = self._spawn(world, context.get_time(), "initial")
+        state.get_mutable_abstract_state(self._state_index).set_value(world)
+
+    def _spawn(self, world, time, reason):
+        rng = stream_rng(self._rules.seed, "spawn", world.spawn_count)
+        world, slot = task.spawn(world, self._rules, rng)
+        if slot >= 0:
+            self._log.record(time, "spawn", object=int(slot), reason=reason,
+                             side=SIDES[world.side[slot]],
+                             position=world.positions[slot])
+        return world
+
+    def _Tick(self, context, state):
+        time = context.get_time()
+        world = before = self.world_state(context)
+        if time >= world.next_spawn_time:
+            world = self._spawn(world, time, "schedule")
+            world = world.replace(next_spawn_time=world.next_spawn_time
+                                  + self._rules.spawn_period)
+        for arm in range(2):
+            grip = int(self._grip[arm].Eval(context)[0] > 0.5)
+            if grip != world.grip_seen[arm]:
+                world = self._act_on_grip(context, world, arm, grip)
+        if world is not before:
+            state.get_mutable_abstract_state(self._state_index).set_value(
+                world)
+
+    def _act_on_grip(self, context, world, arm, grip):
+        time = context.get_time()
+        palm = self._palm[arm].Eval(context)
+        grip_seen = world.grip_seen.copy()
+        grip_seen[arm] = grip
+        world = world.replace(grip_seen=grip_seen)
+        if grip:
+            world, slot = task.grasp(world, self._rules, arm, palm)
+            self._log.record(time, "grasp", arm=SIDES[arm], object=slot,
+                             success=slot >= 0, palm=palm)
+            return world
+        world, slot, outcome = task.release(world, self._rules, arm, palm)
+        if outcome is not None:
+            self._log.record(time, "release", arm=SIDES[arm], object=slot,
+                             outcome=outcome, palm=palm)
+        if outcome == "placed":
+            world = self._spawn(world, time, "placement")
+        return world
+
+    def _CalcObjectPositions(self, context, output):
+        world = self.world_state(context)
+        positions = np.where(
+            (world.status == task.ObjectStatus.INACTIVE)
+            | (world.status == task.ObjectStatus.DROPPED),
+            PARKED_POSITION[:, None], world.positions.T).T
+        for arm in range(2):
+            slot = world.holding[arm]
+            if slot >= 0:
+                positions[slot] = self._palm[arm].Eval(context) - [
+                    0.0, 0.0, self._rules.grasp_height]
+        q = np.zeros((len(positions), 7))
+        q[:, 0] = 1.0
+        q[:, 4:] = positions
+        output.SetFromVector(q.ravel())

@@ -1,0 +1,149 @@
+"""Tests for the Q-MDP option choice over a particle belief (eqs. 2-3)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from gazedrake.decision.qmdp import (
+    choose_option,
+    location_dependent_options,
+    option_values,
+    particle_mass_within,
+    particle_mass_within_batch,
+)
+from gazedrake.decision.smdp import (
+    ALL_STATES,
+    ArmPosition,
+    ArmState,
+    HandStatus,
+    Option,
+    SmdpConfig,
+    TableStatus,
+    learn_q,
+    value_iteration,
+)
+
+ON_OBJECT = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
+OVER_CONTAINER = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING,
+                          TableStatus.OBJECTS_ON_TABLE)
+SENSITIVITY = 0.01  # 1 cm grasp sensitivity (§II-A)
+
+
+@pytest.fixture(scope="module")
+def q():
+    return learn_q(SmdpConfig(), seed=0)
+
+
+def switch_point(q, state, lo=0.0, hi=1.0, iterations=60):
+    """Bisect the belief mass below which the chosen option stops being ``choose(hi)``."""
+    top = choose_option(q, state, hi)[0]
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if choose_option(q, state, mid)[0] == top:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def cloud(rng, centre, std, n=2000):
+    return centre + rng.normal(scale=std, size=(n, 2)), np.full(n, 1.0 / n)
+
+
+def test_certain_belief_reproduces_greedy_choice(q):
+    assert choose_option(q, ON_OBJECT, 1.0) == (Option.GRASP_OBJECT, pytest.approx(q[ON_OBJECT.index].max()))
+    assert choose_option(q, OVER_CONTAINER, 1.0)[0] == Option.RELEASE_OBJECT
+
+
+def test_choice_switches_from_grasp_to_move_as_belief_drops(q):
+    assert choose_option(q, ON_OBJECT, 0.0)[0] == Option.MOVE_TO_OBJECT
+    p_switch = switch_point(q, ON_OBJECT)
+    assert 0.0 < p_switch < 1.0
+    assert choose_option(q, ON_OBJECT, p_switch + 1e-6)[0] == Option.GRASP_OBJECT
+    assert choose_option(q, ON_OBJECT, p_switch - 1e-6)[0] == Option.MOVE_TO_OBJECT
+
+
+def test_switch_point_matches_closed_form(q):
+    row = q[ON_OBJECT.index]
+    grasp, move, worst = row[Option.GRASP_OBJECT], row[Option.MOVE_TO_OBJECT], row.min()
+    expected = (move - worst) / (grasp - worst)  # p*grasp + (1-p)*worst == move
+    assert switch_point(q, ON_OBJECT) == pytest.approx(expected, abs=1e-9)
+
+
+def test_tight_cloud_grasps_and_wide_cloud_moves(q):
+    rng = np.random.default_rng(0)
+    hand = np.array([0.4, -0.1])
+    for std, expected in [(0.002, Option.GRASP_OBJECT), (0.03, Option.MOVE_TO_OBJECT)]:
+        particles, weights = cloud(rng, hand, std)
+        p = particle_mass_within(particles, weights, hand, SENSITIVITY)
+        assert choose_option(q, ON_OBJECT, p)[0] == expected, (std, p)
+
+
+def test_only_location_dependent_options_are_discounted(q):
+    values = option_values(q, ON_OBJECT, 0.3)
+    row = q[ON_OBJECT.index]
+    keep = ~location_dependent_options(ON_OBJECT)
+    np.testing.assert_array_equal(values[keep], row[keep])
+    assert values[Option.GRASP_OBJECT] == pytest.approx(0.3 * row[Option.GRASP_OBJECT] + 0.7 * row.min())
+    # releasing with an empty hand does not depend on the belief; while grasping it does
+    assert not location_dependent_options(ON_OBJECT)[Option.RELEASE_OBJECT]
+    assert location_dependent_options(OVER_CONTAINER)[Option.RELEASE_OBJECT]
+    assert option_values(q, OVER_CONTAINER, 0.5)[Option.RELEASE_OBJECT] < q[OVER_CONTAINER.index, Option.RELEASE_OBJECT]
+
+
+@pytest.mark.parametrize("shape", [(), (1,), (7,), (3, 4), (2, 1, 5)])
+def test_option_values_shape(q, shape):
+    p = np.random.default_rng(1).uniform(size=shape)
+    assert option_values(q, ON_OBJECT, p).shape == shape + (5,)
+    assert option_values(q, ON_OBJECT, 0.5).shape == (5,)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    p=hnp.arrays(np.float64, hnp.array_shapes(max_dims=3, max_side=4),
+                 elements=st.floats(0.0, 1.0)),
+    state_index=st.integers(0, 15),
+)
+def test_option_values_equals_per_element_loop(p, state_index):
+    q = value_iteration(SmdpConfig())
+    state = ALL_STATES[state_index]
+    vectorised = option_values(q, state, p)
+    for idx in np.ndindex(p.shape):
+        np.testing.assert_array_equal(vectorised[idx], option_values(q, state, float(p[idx])))
+        # and each scalar value is the eq. 3 per-particle sum for a 2-particle belief
+        weights = np.array([p[idx], 1.0 - p[idx]])
+        row = q[state.index]
+        costs = np.where(location_dependent_options(state), np.stack([row, np.full(5, row.min())]), row)
+        np.testing.assert_allclose(vectorised[idx], weights @ costs, atol=1e-12)
+
+
+def test_option_values_rejects_invalid_mass(q):
+    with pytest.raises(ValueError):
+        option_values(q, ON_OBJECT, np.array([0.5, 1.2]))
+    with pytest.raises(ValueError):
+        choose_option(q, ON_OBJECT, np.array([0.5, 0.6]))
+
+
+def test_particle_mass_within_counts_weights_inclusively():
+    particles = np.array([[0.0, 0.0], [0.01, 0.0], [0.0, 0.02], [0.03, 0.03]])
+    weights = np.array([1.0, 2.0, 3.0, 4.0])  # unnormalised on purpose
+    assert particle_mass_within(particles, weights, np.zeros(2), 0.01) == pytest.approx(0.3)
+    assert particle_mass_within(particles, weights, np.array([0.0, 0.02]), 1e-9) == pytest.approx(0.3)
+    assert particle_mass_within(particles, weights, np.zeros(2), 1.0) == pytest.approx(1.0)
+    with pytest.raises(ValueError):
+        particle_mass_within(particles, np.zeros(4), np.zeros(2), 0.01)
+
+
+def test_particle_mass_within_batch_matches_single():
+    rng = np.random.default_rng(3)
+    particles = rng.normal(scale=0.02, size=(6, 300, 2))
+    weights = rng.uniform(size=(6, 300))
+    centres = rng.normal(scale=0.01, size=(6, 2))
+    batch = particle_mass_within_batch(particles, weights, centres, SENSITIVITY)
+    assert batch.shape == (6,)
+    single = [particle_mass_within(particles[m], weights[m], centres[m], SENSITIVITY) for m in range(6)]
+    np.testing.assert_allclose(batch, single, rtol=0, atol=1e-15)
+    shared = particle_mass_within_batch(particles, weights, np.zeros(2), SENSITIVITY)
+    assert shared.shape == (6,) and not np.allclose(shared, batch)
