@@ -13,9 +13,8 @@ the Scenario's event clock and acts only when something is due.
 import dataclasses as dc
 
 import numpy as np
-from pydrake.lcm import DrakeLcmParams
+from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.lcm import ApplyLcmBusConfig
 from pydrake.systems.primitives import Multiplexer
 from pydrake.systems.sensors import ApplyCameraConfig
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
@@ -88,14 +87,15 @@ def _table_centre(scenario: Scenario, scene: Scene) -> np.ndarray:
 
 
 def _add_camera(builder, scenario: Scenario, scene: Scene):
-    """The right-eye RgbdSensor; no LCM traffic leaves the diagram."""
-    lcm_buses = ApplyLcmBusConfig(
-        {scenario.camera.lcm_bus: DrakeLcmParams(lcm_url="memq://null")},
-        builder)
+    """The right-eye RgbdSensor. Its LCM interface is the null URL, so no
+    image publisher is added and nothing leaves the diagram."""
     ApplyCameraConfig(config=scenario.camera, builder=builder,
-                      lcm_buses=lcm_buses, plant=scene.plant,
-                      scene_graph=scene.scene_graph)
+                      plant=scene.plant, scene_graph=scene.scene_graph,
+                      lcm=_NULL_LCM)
     return builder.GetSubsystemByName(f"rgbd_sensor_{scenario.camera.name}")
+
+
+_NULL_LCM = DrakeLcm("memq://null")
 
 
 def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):

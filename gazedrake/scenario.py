@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.common.schema import Rotation, Transform
-from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
 from pydrake.systems.sensors import CameraConfig
 
 
@@ -166,7 +167,7 @@ def _default_camera() -> CameraConfig:
         clipping_near=0.04, clipping_far=10.0,
         X_PB=Transform(base_frame="humanoid::right_eye_camera"),
         renderer_name="vtk", renderer_class="RenderEngineVtk",
-        rgb=True, label=True, depth=False, lcm_bus="opt_out")
+        rgb=True, label=True, depth=False)
 
 
 @dc.dataclass
@@ -266,20 +267,54 @@ def ValidateScenario(scenario: Scenario) -> Scenario:
 def LoadScenario(*, filename=None, data=None) -> Scenario:
     """Loads a scenario from a YAML file and/or string (the string applies
     on top of the file), validates it, and raises ``ScenarioError`` with a
-    one-line message on any problem."""
+    one-line message that names the field on any problem."""
     scenario = Scenario()
-    try:
-        if filename is not None:
-            scenario = yaml_load_typed(schema=Scenario, filename=str(filename),
-                                       defaults=scenario)
-        if data is not None:
-            scenario = yaml_load_typed(schema=Scenario, data=data,
-                                       defaults=scenario)
-    except FileNotFoundError as error:
-        raise ScenarioError(f"no scenario file {filename}") from error
-    except (RuntimeError, TypeError, ValueError) as error:
-        raise ScenarioError(_one_line(error)) from error
+    sources = [(str(filename), {"filename": str(filename)})] if filename \
+        else []
+    sources += [("override", {"data": data})] if data else []
+    for label, source in sources:
+        try:
+            _check_fields(yaml_load(**source) or {}, Scenario, "")
+            scenario = yaml_load_typed(schema=Scenario, defaults=scenario,
+                                       **source)
+            ValidateScenario(scenario)
+        except FileNotFoundError as error:
+            raise ScenarioError(f"no scenario file {filename}") from error
+        except (RuntimeError, TypeError, ValueError,
+                yaml.YAMLError) as error:
+            raise ScenarioError(f"{label}: {_one_line(error)}") from error
     return ValidateScenario(scenario)
+
+
+_PLAIN_TYPES = {float: (int, float), int: (int,), str: (str,),
+                bool: (bool,)}
+
+
+def _check_fields(raw, schema, path):
+    """Names the first unknown key or wrongly typed value of ``raw``
+    against the dataclass ``schema`` (Drake's own message omits the
+    path)."""
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{path or 'scenario'} must be a mapping")
+    fields = {f.name: f.type for f in dc.fields(schema)}
+    for key, value in raw.items():
+        name = f"{path}{key}"
+        if key not in fields:
+            raise ScenarioError(f"unknown field {name}")
+        kind = fields[key]
+        if dc.is_dataclass(kind):
+            _check_fields(value, kind, name + ".")
+        elif kind in _PLAIN_TYPES and (
+                isinstance(value, bool) and kind is not bool
+                or not isinstance(value, _PLAIN_TYPES[kind])):
+            raise ScenarioError(f"{name} must be {kind.__name__}, got "
+                                f"{value!r}")
+        elif kind == list[float] and not (
+                isinstance(value, list) and all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool)
+                    for v in value)):
+            raise ScenarioError(f"{name} must be a list of numbers, got "
+                                f"{value!r}")
 
 
 def _one_line(error: Exception) -> str:

@@ -81,7 +81,8 @@ def _projected_gauss_newton(residual, x, lower, upper, iterations=20,
                             step=1e-6):
     """Minimises ``|residual(x)|^2`` within box bounds by Gauss-Newton steps
     (forward-difference Jacobian) projected onto the box, halving a step
-    that does not reduce the cost."""
+    that does not reduce the cost, until a step moves no joint by more than
+    1e-5 rad."""
     r = residual(x)
     for _ in range(iterations):
         jacobian = np.column_stack([
@@ -95,7 +96,7 @@ def _projected_gauss_newton(residual, x, lower, upper, iterations=20,
             delta /= 2
         else:
             break
-        converged = np.max(np.abs(candidate - x)) < 1e-7
+        converged = np.max(np.abs(candidate - x)) < 1e-5
         x, r = candidate, r_candidate
         if converged:
             break

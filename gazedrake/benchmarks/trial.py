@@ -1,0 +1,79 @@
+"""Wall time of one whole trial and where it goes.
+
+Times a trial of the default scenario (no replay) and, by wrapping the
+three costly calls, its split between rendering the label image, arm IK,
+the head-angle solve and the rest (event handling, Python systems).
+Rendering is the time of the detector's image-reading ticks less the
+detection itself: the label image with the pose updates it pulls.
+"""
+
+import time
+from contextlib import contextmanager
+
+from gazedrake.perception import detector as detector_module
+from gazedrake.robot import arm_ik, gaze_geometry
+from gazedrake.control import gaze_controller
+from gazedrake.scenario import Scenario
+from gazedrake.trial import RunTrial
+
+
+@contextmanager
+def _timed(owner, name, totals, key, split=None):
+    """Replaces ``owner.name`` by a wrapper that adds its time to
+    ``totals[key]`` for the duration of the block; with ``split``, calls
+    for which ``split(args)`` changes value count under ``key + "_idle"``
+    when it does not."""
+    original = getattr(owner, name)
+
+    def wrapper(*args, **kwargs):
+        before = split(args) if split else None
+        start = time.perf_counter()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            elapsed = time.perf_counter() - start
+            idle = split is not None and split(args) == before
+            totals[key + "_idle" if idle else key] += elapsed
+
+    setattr(owner, name, wrapper)
+    try:
+        yield
+    finally:
+        setattr(owner, name, original)
+
+
+def _log_length(args):
+    return len(args[0]._log.events)
+
+
+def run(seconds=300.0, seed=0) -> dict:
+    """Figures for a ``seconds`` trial with the scripted policy."""
+    scenario = Scenario()
+    scenario.random_seed = seed
+    scenario.task.seconds_per_trial = seconds
+    scenario.arbiter.decision_time = "zero"
+    totals = {"reading": 0.0, "reading_idle": 0.0, "detection": 0.0,
+              "ik": 0.0, "head_solve": 0.0}
+    with _timed(detector_module.Detector, "_Tick", totals, "reading",
+                _log_length), \
+            _timed(detector_module, "detect_entities", totals, "detection"), \
+            _timed(arm_ik.ArmInverseKinematics, "solve", totals, "ik"), \
+            _timed(gaze_controller.gaze_geometry, "solve_head_angles",
+                   totals, "head_solve"):
+        start = time.perf_counter()
+        result = RunTrial(scenario)
+        wall = time.perf_counter() - start
+    rendering = totals["reading"] - totals["detection"]
+    rest = (wall - totals["reading"] - totals["ik"]
+            - totals["head_solve"])
+    return {
+        "simulated_s": seconds, "wall_s": wall,
+        "real_time_factor": seconds / wall,
+        "rendering_s": rendering, "detection_s": totals["detection"],
+        "ik_s": totals["ik"], "head_solve_s": totals["head_solve"],
+        "rest_s": rest,
+        "fixations": result.summary["fixations"],
+        "options": sum(result.summary["options_run"].values()),
+        "objects_placed": result.summary["objects_placed"],
+    }
+

@@ -1,0 +1,93 @@
+"""Whole trials: determinism, the main script and its errors, the
+committed block diagram."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import deterministic_scenario
+from gazedrake.diagram import MakeGazeStation
+from gazedrake.trial import RunTrial
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def two_runs():
+    scenario = deterministic_scenario(seconds_per_trial=40.0)
+    return [RunTrial(scenario) for _ in range(2)]
+
+
+def test_same_seed_gives_identical_trial_log(two_runs):
+    first, second = two_runs
+    assert first.station.log.events == second.station.log.events
+    assert first.summary == second.summary
+
+
+def test_trial_places_objects_with_the_scripted_policy(two_runs):
+    summary = two_runs[0].summary
+    assert summary["objects_placed"] >= 2
+    assert summary["fixations"] > 10
+    log = two_runs[0].station.log
+    assert log.count("release", outcome="placed") == summary[
+        "objects_placed"]
+
+
+def test_another_seed_gives_another_trial(two_runs):
+    scenario = deterministic_scenario(seconds_per_trial=40.0)
+    scenario.random_seed = 1
+    other = RunTrial(scenario)
+    assert other.station.log.events != two_runs[0].station.log.events
+
+
+def test_camera_is_read_once_per_fixation(two_runs):
+    log = two_runs[0].station.log
+    fixations = [e["fixation"] for e in log.of_kind("fixation")]
+    assert len(fixations) == len(set(fixations))
+    assert len(fixations) >= len(log.of_kind("fixation_start")) - 1
+
+
+def _simulate(*arguments, cwd):
+    return subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "simulate.py"), *arguments],
+        capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("task:\n  grasp_sensitivty: 0.01\n", "task.grasp_sensitivty"),
+    ("task:\n  grasp_sensitivity: abc\n", "task.grasp_sensitivity"),
+    ("task:\n  grasp_sensitivity: -0.01\n", "task.grasp_sensitivity"),
+    ("gaze: {eyes_time: [1]}\n", "gaze.eyes_time")])
+def test_bad_scenario_gives_one_line_naming_the_field(tmp_path, text, field):
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(text)
+    result = _simulate("--scenario", str(scenario), "--no-replay",
+                       cwd=tmp_path)
+    assert result.returncode == 2
+    lines = [l for l in result.stderr.splitlines() if "INFO" not in l]
+    assert len(lines) == 1 and field in lines[0]
+    assert "Traceback" not in result.stderr
+
+
+def test_main_script_writes_replay_log_and_diagram(tmp_path):
+    result = _simulate("--duration", "12", "--output", str(tmp_path),
+                       "--set", "arbiter: {decision_time: zero}",
+                       cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "objects placed" in result.stdout
+    html = (tmp_path / "replay.html").read_text()
+    assert "<html" in html.lower() and len(html) > 100_000
+    assert (tmp_path / "trial_log.json").stat().st_size > 1000
+
+
+def test_committed_svg_names_every_system():
+    station = MakeGazeStation(deterministic_scenario())
+    svg = (ROOT / "diagrams" / "gaze_station.svg").read_text()
+    names = [station.diagram.GetSystems()[i].get_name()
+             for i in range(len(station.diagram.GetSystems()))]
+    missing = [n for n in names if n not in svg]
+    assert not missing, ("diagrams/gaze_station.svg is stale; run "
+                         f"scripts/render_diagram.py (missing {missing})")

@@ -1,0 +1,149 @@
+"""The World system: magnet grasp, release and the spawn schedule."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from gazedrake.diagram import _task_rules
+from gazedrake.scenario import Scenario
+from gazedrake.trial_log import TrialLog
+from gazedrake.world.scene import AddScene
+from gazedrake.world.task import ObjectStatus
+from gazedrake.world.world_system import World
+from pydrake.systems.framework import DiagramBuilder
+
+SENSITIVITY = 0.01
+
+
+class WorldHarness:
+    """The World alone, its grip and palm inputs fixed by the test."""
+
+    def __init__(self, initial_objects=2):
+        scenario = Scenario()
+        scenario.task.grasp_sensitivity = SENSITIVITY
+        scene = AddScene(DiagramBuilder(), scenario)
+        self.rules = _task_rules(scenario, scene)
+        self.log = TrialLog()
+        self.world = World(rules=self.rules, pool_size=6,
+                           initial_objects=initial_objects,
+                           event_period=0.01, log=self.log)
+        self.context = self.world.CreateDefaultContext()
+        self.set_hand("right", 0, [0.0, 0.0, 0.5])
+        self.set_hand("left", 0, [0.0, 0.0, 0.5])
+        self.simulator = Simulator(self.world, self.context)
+        self.simulator.Initialize()
+
+    def set_hand(self, side, grip, palm):
+        self.world.GetInputPort(f"{side}_grip").FixValue(self.context,
+                                                         [grip])
+        self.world.GetInputPort(f"{side}_palm_position").FixValue(
+            self.context, np.asarray(palm, float))
+
+    def step(self, seconds=0.02):
+        self.simulator.AdvanceTo(self.context.get_time() + seconds)
+        return self.state()
+
+    def state(self):
+        return self.world.world_state(self.context)
+
+    def object_on(self, side):
+        state = self.state()
+        index = {"right": 0, "left": 1}[side]
+        slots = [s for s in state.objects_with(ObjectStatus.ON_TABLE)
+                 if state.side[s] == index]
+        return slots[0] if slots else None
+
+
+def _harness_with_object(side):
+    for seed_objects in range(2, 6):
+        harness = WorldHarness(initial_objects=seed_objects)
+        slot = harness.object_on(side)
+        if slot is not None:
+            return harness, slot
+    pytest.fail("no object spawned on that side")
+
+
+@pytest.mark.parametrize("fraction, held", [(0.9, True), (1.1, False)])
+def test_grasp_holds_only_within_the_sensitivity(fraction, held):
+    harness, slot = _harness_with_object("right")
+    position = harness.state().positions[slot]
+    offset = np.array([fraction * SENSITIVITY, 0.0, 0.03])
+    harness.set_hand("right", 1, position + offset)
+    state = harness.step()
+    assert (state.holding[0] == slot) == held
+    assert (state.status[slot] == ObjectStatus.IN_HAND) == held
+
+
+def test_a_full_hand_does_not_grasp_again():
+    harness, slot = _harness_with_object("right")
+    harness.set_hand("right", 1, harness.state().positions[slot])
+    harness.step()
+    harness.set_hand("right", 0, harness.state().positions[slot])
+    harness.step()  # let go over the table
+    assert harness.state().holding[0] == -1
+
+
+def test_held_object_follows_the_palm():
+    harness, slot = _harness_with_object("right")
+    harness.set_hand("right", 1, harness.state().positions[slot])
+    harness.step()
+    palm = np.array([0.2, -0.2, 0.15])
+    harness.set_hand("right", 1, palm)
+    q = harness.world.GetOutputPort("object_positions").Eval(
+        harness.context).reshape(-1, 7)
+    np.testing.assert_allclose(q[slot, 4:], palm - [0, 0, 0.03])
+
+
+def test_release_over_the_container_places_and_spawns():
+    harness, slot = _harness_with_object("right")
+    harness.set_hand("right", 1, harness.state().positions[slot])
+    harness.step()
+    spawned = harness.state().spawn_count
+    container = [*harness.rules.container_xy["right"], 0.08]
+    harness.set_hand("right", 1, container)
+    harness.step()
+    harness.set_hand("right", 0, container)
+    state = harness.step()
+    assert state.status[slot] == ObjectStatus.PLACED
+    assert state.placed_count == 1
+    assert state.spawn_count == spawned + 1
+    assert harness.log.of_kind("spawn")[-1]["reason"] == "placement"
+
+
+@pytest.mark.parametrize("palm, status", [
+    ([0.30, -0.12, 0.08], ObjectStatus.ON_TABLE),
+    ([0.30, -0.60, 0.08], ObjectStatus.DROPPED)])
+def test_release_elsewhere_falls_where_the_palm_is(palm, status):
+    harness, slot = _harness_with_object("right")
+    harness.set_hand("right", 1, harness.state().positions[slot])
+    harness.step()
+    harness.set_hand("right", 1, palm)
+    harness.step()
+    harness.set_hand("right", 0, palm)
+    state = harness.step()
+    assert state.status[slot] == status
+    assert state.placed_count == 0
+    if status == ObjectStatus.ON_TABLE:
+        np.testing.assert_allclose(state.positions[slot][:2], palm[:2])
+
+
+def test_objects_spawn_every_sixty_seconds():
+    harness = WorldHarness(initial_objects=0)
+    assert harness.state().spawn_count == 0
+    harness.step(59.9)
+    assert harness.state().spawn_count == 0
+    harness.step(0.2)
+    assert harness.state().spawn_count == 1
+    harness.step(60.0)
+    assert harness.state().spawn_count == 2
+    times = [e["time"] for e in harness.log.of_kind("spawn")]
+    assert times == pytest.approx([60.0, 120.0])
+
+
+def test_spawns_lie_in_the_spawn_regions():
+    harness = WorldHarness(initial_objects=6)
+    state = harness.state()
+    x, y = state.positions[:, 0], state.positions[:, 1]
+    assert np.all((x >= 0.20) & (x <= 0.30))
+    assert np.all((np.abs(y) >= 0.04) & (np.abs(y) <= 0.16))
+    assert np.all(np.sign(y) == np.where(state.side == 0, -1, 1))
