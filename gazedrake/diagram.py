@@ -199,6 +199,9 @@ def MakeGazeStation(scenario: Scenario, *, meshcat=None) -> GazeStation:
 
 def _add_visualization(builder, scenario, scene, gaze, meshcat):
     period = 1.0 / scenario.replay.frames_per_second
+    meshcat.SetCameraPose(camera_in_world=[-0.45, -0.75, 0.75],
+                          target_in_world=[0.25, 0.0, 0.05])
+    meshcat.SetProperty("/Axes", "visible", False)
     ApplyVisualizationConfig(
         VisualizationConfig(publish_period=period, publish_contacts=False,
                             publish_inertia=False, publish_proximity=False,

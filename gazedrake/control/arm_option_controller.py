@@ -206,7 +206,7 @@ class ArmOptionController(LeafSystem):
 
     def _goal(self, option, target_id, beliefs: BeliefSet, q_now):
         target = beliefs.get(target_id) if target_id >= 0 else None
-        position = None if target is None else target.position
+        position = None if target is None else target.position3
         return execution.palm_goal(option, position, self.palm_position(q_now),
                                    self._side, self._settings.geometry)
 

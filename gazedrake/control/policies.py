@@ -9,7 +9,9 @@ beliefs; the Q-MDP policy chooses over particle beliefs.
 
 import numpy as np
 
-from gazedrake.decision.smdp import ArmPosition, HandStatus, Option
+from gazedrake.decision.qmdp import option_values, particle_mass_within
+from gazedrake.decision.smdp import (ArmPosition, ArmState, HandStatus,
+                                     Option, TableStatus)
 from gazedrake.perception.beliefs import BeliefSet
 
 
@@ -60,3 +62,81 @@ class ScriptedPolicy:
         if container is None:
             return None
         return Option.MOVE_TO_CONTAINER, container.entity_id
+
+
+def gating_entity(state: ArmState, target_id: int, sides: SideAssignment,
+                  beliefs: BeliefSet, side) -> int:
+    """The entity whose location decides the arm's next option (eq. 3):
+    the object under the hand before a grasp, the container under it
+    before a release; -1 when no option of ``state`` depends on one."""
+    if state.hand_status == HandStatus.GRASPING:
+        container = sides.container(beliefs, side)
+        if state.arm_position == ArmPosition.ON_CONTAINER and container:
+            return container.entity_id
+        return -1
+    if state.arm_position == ArmPosition.ON_OBJECT and beliefs.get(
+            target_id) is not None:
+        return target_id
+    return -1
+
+
+def location_mass(belief, sensitivity) -> float:
+    """Belief mass within ``sensitivity`` of the belief's own mean: the
+    chance that an option which goes to the mean ends on the entity."""
+    return particle_mass_within(belief.particles, belief.weights,
+                                belief.mean, sensitivity)
+
+
+class QmdpPolicy:
+    """The paper's option choice (eqs. 2-3): the Q-MDP option for the arm's
+    Table I state over the particle belief of the entity that gates it.
+
+    tableStatus is "objects on table" when the memory holds an object on
+    the arm's side; the target object is the current one while it is still
+    believed on the side, else the nearest. Options need a known target
+    (moveToObject an object, moveToContainer the container): without one
+    the arm goes to the rest point and waits there.
+    """
+
+    def __init__(self, *, q, sides: SideAssignment, sensitivity):
+        self._q = np.asarray(q)
+        self._sides = sides
+        self._sensitivity = sensitivity
+
+    def arm_state(self, side, arm, beliefs) -> ArmState:
+        objects = self._sides.objects(beliefs, side)
+        table = TableStatus.OBJECTS_ON_TABLE if objects or \
+            arm.hand_status == HandStatus.GRASPING else TableStatus.EMPTY
+        return arm.arm_state(table)
+
+    def choose(self, side, arm, beliefs: BeliefSet, palm):
+        state = self.arm_state(side, arm, beliefs)
+        gate = gating_entity(state, arm.target_id, self._sides, beliefs,
+                             side)
+        p = 1.0 if gate < 0 else location_mass(beliefs.get(gate),
+                                               self._sensitivity)
+        option = Option(int(np.argmax(option_values(self._q, state, p))))
+        target = self._target(option, side, arm, beliefs, palm)
+        if target is None:
+            return self._rest(arm)
+        return option, target
+
+    def _target(self, option, side, arm, beliefs, palm):
+        if option == Option.MOVE_TO_TABLE:
+            return -1
+        if option in (Option.MOVE_TO_CONTAINER, Option.RELEASE_OBJECT):
+            container = self._sides.container(beliefs, side)
+            return None if container is None else container.entity_id
+        objects = self._sides.objects(beliefs, side)
+        if any(o.entity_id == arm.target_id for o in objects):
+            return arm.target_id
+        if not objects:
+            return None
+        return min(objects, key=lambda e: np.linalg.norm(
+            e.mean - palm[:2])).entity_id
+
+    @staticmethod
+    def _rest(arm):
+        if arm.arm_position != ArmPosition.ON_TABLE:
+            return Option.MOVE_TO_TABLE, -1
+        return None

@@ -21,4 +21,4 @@ class ArmTargetsStrategy:
         target = inputs.beliefs.get(target_id) if target_id >= 0 else None
         if target is None:
             return Decision(self._search_points[side], -1, {"arm": side})
-        return Decision(tuple(target.position), target_id, {"arm": side})
+        return Decision(tuple(target.position3), target_id, {"arm": side})

@@ -7,7 +7,7 @@ upper bound of the experiments, where gaze cannot matter.
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
-from gazedrake.perception.beliefs import BeliefSet, EntityEstimate
+from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.world.task import ObjectStatus
 
 
@@ -47,13 +47,13 @@ class OracleBeliefs(LeafSystem):
 
     def _beliefs(self, world) -> BeliefSet:
         seen = 0.0  # the truth is always current
-        entities = [EntityEstimate.exact(i, "container", p, seen)
+        entities = [exact_belief(i, "container", p, seen)
                     for i, p in self._containers]
         on_table, in_hand = int(ObjectStatus.ON_TABLE), int(
             ObjectStatus.IN_HAND)
         for slot, status in enumerate(world.status.tolist()):
             if status in (on_table, in_hand):
-                entities.append(EntityEstimate.exact(
+                entities.append(exact_belief(
                     self._object_ids[slot], "object", world.positions[slot],
                     seen, held=status == in_hand))
         return BeliefSet(tuple(entities), world.version)
