@@ -4,7 +4,8 @@
     arms ──q──────────────────┼─► Mux ─► MultibodyPositionToGeometryPose ─► SceneGraph
     GazeController ──head─────┘                                   │
                                                   RgbdSensor (right eye) ─label─► Detector
-    beliefs (oracle) ─► arms, GazeArbiter ─fixation─► GazeController
+    Detector ─► Triangulator ─► VisualMemory (particle filters) ─beliefs─►
+        arms, GazeArbiter ─fixation─► GazeController
 
 The plant is kinematic and stays outside the diagram; every system ticks on
 the Scenario's event clock and acts only when something is due.
@@ -24,14 +25,22 @@ from gazedrake.control import option_execution as execution
 from gazedrake.control.arm_option_controller import (ArmOptionController,
                                                      ArmSettings)
 from gazedrake.control.gaze_controller import GazeController
-from gazedrake.control.policies import ScriptedPolicy, SideAssignment
+from gazedrake.control.policies import (QmdpPolicy, ScriptedPolicy,
+                                        SideAssignment)
 from gazedrake.decision.arbiter import GazeArbiter
-from gazedrake.decision.strategies import ArmTargetsStrategy
+from gazedrake.decision.smdp import load_q
+from gazedrake.decision.strategies import (ArmTargetsStrategy,
+                                           ProblemSettings, ProblemStrategy)
 from gazedrake.perception.detector import Detector
+from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.oracle import OracleBeliefs
+from gazedrake.perception.triangulation import NoiseModel
+from gazedrake.perception.triangulator import Triangulator, plane_heights
+from gazedrake.perception.visual_memory_system import (MemorySettings,
+                                                       VisualMemorySystem)
 from gazedrake.replay import GazeMarker
 from gazedrake.robot.arm_ik import ArmInverseKinematics
-from gazedrake.scenario import Scenario
+from gazedrake.scenario import RepositoryPath, Scenario
 from gazedrake.trial_log import TrialLog
 from gazedrake.world import task
 from gazedrake.world.scene import SIDES, AddScene, Scene, side_xy, table_bounds
@@ -117,17 +126,32 @@ def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):
                         scene.plant.get_source_id()))
 
 
-def _add_arms(builder, scenario, scene, world, log):
-    sides = SideAssignment(
+def _side_assignment(scenario, scene) -> SideAssignment:
+    return SideAssignment(
         table_centre_y=scenario.table.centre_xy[1],
         container_ids={s: scene.containers[s].entity_id for s in SIDES})
+
+
+def _policy(scenario, sides):
+    if scenario.policy.name == "scripted":
+        return ScriptedPolicy(sides=sides)
+    return QmdpPolicy(q=_learnt_q(scenario).q, sides=sides,
+                      sensitivity=scenario.task.grasp_sensitivity)
+
+
+def _learnt_q(scenario):
+    return load_q(RepositoryPath(scenario.policy.q_file))
+
+
+def _add_arms(builder, scenario, scene, world, log):
+    sides = _side_assignment(scenario, scene)
     settings = _arm_settings(scenario, scene)
     arms = {}
     for side in SIDES:
         arm = builder.AddNamedSystem(f"{side}_arm", ArmOptionController(
             side=side, settings=settings,
             ik_solver=ArmInverseKinematics(plant=scene.plant, side=side),
-            policy=ScriptedPolicy(sides=sides),
+            policy=_policy(scenario, sides),
             event_period=scenario.event_period, log=log))
         builder.Connect(world.GetOutputPort("state"),
                         arm.GetInputPort("world_state"))
@@ -137,6 +161,127 @@ def _add_arms(builder, scenario, scene, world, log):
                         world.GetInputPort(f"{side}_palm_position"))
         arms[side] = arm
     return arms
+
+
+def _add_detector(builder, scenario, scene, gaze, log):
+    camera = _add_camera(builder, scenario, scene)
+    detector = builder.AddNamedSystem("detector", Detector(
+        label_to_entity=scene.label_to_entity,
+        event_period=scenario.event_period, log=log))
+    builder.Connect(camera.GetOutputPort("label_image"),
+                    detector.GetInputPort("label_image"))
+    builder.Connect(gaze.GetOutputPort("gaze_state"),
+                    detector.GetInputPort("gaze_state"))
+    builder.Connect(gaze.GetOutputPort("head_positions"),
+                    detector.GetInputPort("head_positions"))
+    return detector
+
+
+def _add_beliefs(builder, scenario, scene, detector, world, arms, log):
+    """The source of beliefs: the oracle, or camera -> triangulation ->
+    particle-filter memory. Returns the beliefs output port."""
+    if scenario.perception.mode == "oracle":
+        oracle = builder.AddNamedSystem("oracle_beliefs",
+                                        OracleBeliefs(scene=scene))
+        builder.Connect(world.GetOutputPort("state"),
+                        oracle.GetInputPort("world_state"))
+        builder.Connect(detector.GetOutputPort("detections"),
+                        oracle.GetInputPort("detections"))
+        return oracle.GetOutputPort("beliefs")
+    perception = scenario.perception
+    triangulator = builder.AddNamedSystem("triangulator", Triangulator(
+        camera_config=scenario.camera, heights=plane_heights(scene),
+        noise=NoiseModel(observation_noise=perception.observation_noise),
+        seed=scenario.random_seed))
+    builder.Connect(detector.GetOutputPort("detections"),
+                    triangulator.GetInputPort("detections"))
+    memory = builder.AddNamedSystem("visual_memory", VisualMemorySystem(
+        settings=MemorySettings(
+            seed=scenario.random_seed, model=_observation_model(scenario),
+            n_particles=perception.n_particles,
+            diffusion_std=perception.diffusion_std,
+            unseen_interval=perception.unseen_interval,
+            kinds={e.entity_id: e.kind for e in scene.entities}),
+        event_period=scenario.event_period, log=log))
+    builder.Connect(triangulator.GetOutputPort("observations"),
+                    memory.GetInputPort("observations"))
+    for side, arm in arms.items():
+        builder.Connect(arm.GetOutputPort("status"),
+                        memory.GetInputPort(f"{side}_arm_status"))
+        builder.Connect(arm.GetOutputPort("palm_position"),
+                        memory.GetInputPort(f"{side}_palm_position"))
+    return memory.GetOutputPort("beliefs")
+
+
+def _observation_model(scenario):
+    return ObservationModel.load(
+        RepositoryPath(scenario.perception.model_file))
+
+
+def search_points(scenario, scene) -> np.ndarray:
+    """The fixed candidate fixations for finding what is not yet known:
+    the table centre, and on each side the centre of the spawn region and
+    the usual place of the container."""
+    workspace = scenario.workspace
+    spawn_centre = [np.mean(workspace.spawn_x), np.mean(workspace.spawn_y)]
+    points = [_table_centre(scenario, scene)]
+    for side in SIDES:
+        for xy in (spawn_centre, workspace.container_xy):
+            points.append([*side_xy(xy, side), scene.object_height()])
+    return np.array(points)
+
+
+def spawn_regions(scenario, scene) -> dict:
+    """Side -> a 3 x 3 grid of points over its spawn region."""
+    workspace = scenario.workspace
+    grid = [[x, y] for x in np.linspace(*workspace.spawn_x, 3)
+            for y in np.linspace(*workspace.spawn_y, 3)]
+    return {side: np.array([[*side_xy(xy, side), scene.object_height()]
+                            for xy in grid]) for side in SIDES}
+
+
+def _strategy(scenario, scene):
+    name = scenario.arbiter.strategy
+    sides = _side_assignment(scenario, scene)
+    if name == "arm_targets":
+        return ArmTargetsStrategy(search_points={
+            side: [*side_xy(scenario.workspace.rest_xy, side),
+                   scene.object_height()] for side in SIDES})
+    learnt = _learnt_q(scenario)
+    camera = scenario.camera
+    return ProblemStrategy(name=name, sides=sides, settings=ProblemSettings(
+        seed=scenario.random_seed, q=learnt.q,
+        model=_observation_model(scenario),
+        search_points=search_points(scenario, scene),
+        spawn_regions=spawn_regions(scenario, scene),
+        fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
+        sensitivity=scenario.task.grasp_sensitivity,
+        n_observations=scenario.arbiter.n_imaginary_observations,
+        new_entity_rate=scenario.arbiter.new_entity_rate,
+        fixation_cycle_time=scenario.gaze.neck_time,
+        discount=learnt.config.gamma))
+
+
+def _add_arbiter(builder, scenario, scene, beliefs, arms, gaze, log):
+    camera = scenario.camera
+    arbiter = builder.AddNamedSystem("gaze_arbiter", GazeArbiter(
+        strategy=_strategy(scenario, scene),
+        decision_time_mode=scenario.arbiter.decision_time,
+        fixed_decision_time=scenario.arbiter.fixed_decision_time,
+        search_points=search_points(scenario, scene),
+        camera_fov_y_deg=camera.focal.y,
+        camera_aspect=camera.width / camera.height,
+        event_period=scenario.event_period, log=log))
+    for side, arm in arms.items():
+        builder.Connect(beliefs, arm.GetInputPort("beliefs"))
+        builder.Connect(arm.GetOutputPort("status"),
+                        arbiter.GetInputPort(f"{side}_arm_status"))
+    builder.Connect(beliefs, arbiter.GetInputPort("beliefs"))
+    builder.Connect(gaze.GetOutputPort("gaze_state"),
+                    arbiter.GetInputPort("gaze_state"))
+    builder.Connect(arbiter.GetOutputPort("fixation_command"),
+                    gaze.GetInputPort("fixation_command"))
+    return arbiter
 
 
 def MakeGazeStation(scenario: Scenario, *, meshcat=None) -> GazeStation:
@@ -155,40 +300,11 @@ def MakeGazeStation(scenario: Scenario, *, meshcat=None) -> GazeStation:
         min_fixation_time=scenario.gaze.min_fixation_time,
         event_period=scenario.event_period, log=log))
     _add_pose_pipeline(builder, scene, arms, gaze, world)
-    camera = _add_camera(builder, scenario, scene)
-    detector = builder.AddNamedSystem("detector", Detector(
-        label_to_entity=scene.label_to_entity,
-        event_period=scenario.event_period, log=log))
-    builder.Connect(camera.GetOutputPort("label_image"),
-                    detector.GetInputPort("label_image"))
-    builder.Connect(gaze.GetOutputPort("gaze_state"),
-                    detector.GetInputPort("gaze_state"))
-    builder.Connect(gaze.GetOutputPort("head_positions"),
-                    detector.GetInputPort("head_positions"))
-    beliefs = builder.AddNamedSystem("oracle_beliefs",
-                                     OracleBeliefs(scene=scene))
-    builder.Connect(world.GetOutputPort("state"),
-                    beliefs.GetInputPort("world_state"))
-    arbiter = builder.AddNamedSystem("gaze_arbiter", GazeArbiter(
-        strategy=ArmTargetsStrategy(search_points={
-            side: [*side_xy(scenario.workspace.rest_xy, side),
-                   scene.object_height()] for side in SIDES}),
-        decision_time_mode=scenario.arbiter.decision_time,
-        fixed_decision_time=scenario.arbiter.fixed_decision_time,
-        event_period=scenario.event_period, log=log))
-    for side, arm in arms.items():
-        builder.Connect(beliefs.GetOutputPort("beliefs"),
-                        arm.GetInputPort("beliefs"))
-        builder.Connect(arm.GetOutputPort("status"),
-                        arbiter.GetInputPort(f"{side}_arm_status"))
-    builder.Connect(beliefs.GetOutputPort("beliefs"),
-                    arbiter.GetInputPort("beliefs"))
-    builder.Connect(gaze.GetOutputPort("gaze_state"),
-                    arbiter.GetInputPort("gaze_state"))
-    builder.Connect(detector.GetOutputPort("detections"),
-                    arbiter.GetInputPort("detections"))
-    builder.Connect(arbiter.GetOutputPort("fixation_command"),
-                    gaze.GetInputPort("fixation_command"))
+    detector = _add_detector(builder, scenario, scene, gaze, log)
+    beliefs = _add_beliefs(builder, scenario, scene, detector, world, arms,
+                           log)
+    arbiter = _add_arbiter(builder, scenario, scene, beliefs, arms, gaze,
+                           log)
     if meshcat is not None:
         _add_visualization(builder, scenario, scene, gaze, meshcat)
     diagram = builder.Build()

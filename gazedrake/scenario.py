@@ -131,8 +131,11 @@ class GazeConfig:
 class ArbiterConfig:
     """The gaze arbiter."""
 
-    strategy: str = "arm_targets"
-    """Gaze strategy by name; see ``decision.strategies``."""
+    strategy: str = "reward"
+    """Gaze strategy by name: "reward" (the paper's, eqs. 4-8), "random"
+    and "round_robin" (its baselines), "uncertainty", "reward_uncertainty",
+    "full_information", or "arm_targets" (scripted: each arm's target in
+    turn)."""
 
     decision_time: str = "measured"
     """What a decision costs on the simulator clock: "measured" (the
@@ -142,21 +145,52 @@ class ArbiterConfig:
     fixed_decision_time: float = 0.0
     """Seconds charged per decision when ``decision_time`` is "fixed"."""
 
+    n_imaginary_observations: int = 20
+    """Imaginary observations per candidate fixation (eq. 8)."""
+
+    new_entity_rate: float = 1.0 / 120.0
+    """Expected new entities per second on one side, for the value of a
+    search fixation (one spawn a minute over two sides)."""
+
 
 @dc.dataclass
 class PerceptionConfig:
     """How the robot knows where things are."""
 
-    mode: str = "oracle"
-    """"oracle" (ground truth: gaze cannot matter)."""
+    mode: str = "particle_filter"
+    """"particle_filter" (the paper's visual memory fed by the camera) or
+    "oracle" (ground truth: gaze cannot matter; the upper bound)."""
+
+    observation_noise: float = 1.0
+    """Scales every triangulation noise source together: 0 = noiseless
+    geometry, 1 = the default noise (``perception.triangulation``)."""
+
+    n_particles: int = 500
+    """Particles per entity."""
+
+    diffusion_std: float = 0.01
+    """Std of the noise added to an entity unseen for ``unseen_interval``
+    (m; the paper's 1.0 cm)."""
+
+    unseen_interval: float = 3.0
+    """Seconds unseen after which (and every further such interval) the
+    diffusion is added (the paper's 3 s)."""
+
+    model_file: str = "models/observation_model_v1.npz"
+    """The learnt observation model, relative to the repository root."""
 
 
 @dc.dataclass
 class PolicyConfig:
     """How each arm picks its next option."""
 
-    name: str = "scripted"
-    """"scripted" (the fixed pick-and-place sequence)."""
+    name: str = "qmdp"
+    """"qmdp" (the paper's Q-MDP choice over the belief, eqs. 2-3) or
+    "scripted" (the fixed pick-and-place sequence)."""
+
+    q_file: str = "models/arm_policy.npz"
+    """The arm's learnt Q-values (``scripts/learn_policy.py``), relative to
+    the repository root."""
 
 
 def _default_camera() -> CameraConfig:
@@ -202,9 +236,10 @@ class Scenario:
     replay: ReplayConfig = dc.field(default_factory=ReplayConfig)
 
 
-STRATEGY_NAMES = ("arm_targets",)
-PERCEPTION_MODES = ("oracle",)
-POLICY_NAMES = ("scripted",)
+STRATEGY_NAMES = ("reward", "random", "round_robin", "uncertainty",
+                  "reward_uncertainty", "full_information", "arm_targets")
+PERCEPTION_MODES = ("particle_filter", "oracle")
+POLICY_NAMES = ("qmdp", "scripted")
 
 
 class ScenarioError(ValueError):
@@ -259,6 +294,17 @@ def ValidateScenario(scenario: Scenario) -> Scenario:
     _check_choice("perception.mode", scenario.perception.mode,
                   PERCEPTION_MODES)
     _check_choice("policy.name", scenario.policy.name, POLICY_NAMES)
+    perception = scenario.perception
+    _check_positive("perception.observation_noise",
+                    perception.observation_noise, True)
+    _check_positive("perception.n_particles", perception.n_particles)
+    _check_positive("perception.diffusion_std", perception.diffusion_std,
+                    True)
+    _check_positive("perception.unseen_interval", perception.unseen_interval)
+    _check_positive("arbiter.n_imaginary_observations",
+                    scenario.arbiter.n_imaginary_observations)
+    _check_positive("arbiter.new_entity_rate",
+                    scenario.arbiter.new_entity_rate, True)
     _check_range("workspace.spawn_x", scenario.workspace.spawn_x)
     _check_range("workspace.spawn_y", scenario.workspace.spawn_y)
     return scenario
@@ -327,5 +373,10 @@ def ScenarioToYaml(scenario: Scenario) -> str:
     return yaml_dump_typed(scenario)
 
 
-DEFAULT_SCENARIO_FILE = (Path(__file__).resolve().parent.parent
-                         / "scenarios" / "paper.yaml")
+REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_SCENARIO_FILE = REPOSITORY_ROOT / "scenarios" / "paper.yaml"
+
+
+def RepositoryPath(relative: str) -> Path:
+    """A Scenario's file path (relative to the repository root)."""
+    return REPOSITORY_ROOT / relative

@@ -58,6 +58,9 @@ class ArmControllerState(Immutable):
     posture and the reach error is small enough)."""
 
     grip: int = 0
+    held_id: int = -1
+    """The object in the hand, as the arm knows it (-1: none)."""
+
     arm_position: ArmPosition = ArmPosition.OUTSIDE_TABLE
     hand_status: HandStatus = HandStatus.EMPTY
     option_count: int = 0
@@ -249,11 +252,13 @@ class ArmOptionController(LeafSystem):
             held = world.holding[self._arm] >= 0
             state = execution.state_after_grasp(
                 current.arm_state(TableStatus.OBJECTS_ON_TABLE), held)
-            return self._finish(dc.replace(current, grip=int(held)), state,
-                                held, time)
+            return self._finish(dc.replace(
+                current, grip=int(held),
+                held_id=current.target_id if held else -1), state, held, time)
         state = execution.state_after_release(
             current.arm_state(TableStatus.OBJECTS_ON_TABLE))
-        return self._finish(current, state, True, time)
+        return self._finish(dc.replace(current, held_id=-1), state, True,
+                            time)
 
     def _finish(self, current, state: ArmState, success, time):
         self._log.record(time, "option_end", arm=self._side,

@@ -1,8 +1,8 @@
 """GazeArbiter: decides where the one pair of eyes looks next.
 
-Whenever the eyes are free (the gaze has settled and the image of the last
-fixation has been read) the arbiter asks its strategy for the next fixation
-point. The command goes out only after the decision time has passed on the
+Whenever the eyes are free (the gaze has settled and the beliefs include
+the image of the last fixation) the arbiter asks its strategy for the next
+fixation point. The command goes out only after the decision time has passed on the
 simulator clock: ``measured`` charges the wall-clock time of the strategy's
 own computation (as the paper's robot paid for its 0.5 s decisions),
 ``fixed`` a set number of seconds, ``zero`` nothing. With ``fixed`` or
@@ -12,13 +12,15 @@ own computation (as the paper's robot paid for its 0.5 s decisions),
 import dataclasses as dc
 import time as wall_clock
 
+import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.control.gaze_controller import FixationCommand, GazeState
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.perception.beliefs import BeliefSet
-from gazedrake.perception.detector import DetectionSet
+from gazedrake.perception.field_of_view import in_field_of_view
+from gazedrake.robot import gaze_geometry
 
 
 @dc.dataclass(frozen=True)
@@ -39,6 +41,9 @@ class ArbiterState(Immutable):
     pending: FixationCommand | None = None
     release_time: float = 0.0
     decision_count: int = 0
+    search_last_seen: tuple = ()
+    """When each search point was last inside the camera's view (s;
+    -inf: never)."""
 
 
 @dc.dataclass(frozen=True)
@@ -52,6 +57,11 @@ class DecisionInputs:
     """Side -> ArmControllerState."""
 
     gaze: GazeState
+    eye_position: np.ndarray
+    """The right eye's position at the fixation just read."""
+
+    search_last_seen: np.ndarray
+    """(S,) when each search point was last in view (-inf: never)."""
 
 
 class GazeArbiter(LeafSystem):
@@ -65,14 +75,20 @@ class GazeArbiter(LeafSystem):
         - right_arm_status
         - left_arm_status
         - gaze_state
-        - detections
         output_ports:
         - fixation_command
     """
 
     def __init__(self, *, strategy, decision_time_mode, fixed_decision_time,
+                 search_points, camera_fov_y_deg, camera_aspect,
                  event_period, log):
+        """``search_points`` (S, 3) are the fixed places worth a look before
+        anything is known there; the arbiter keeps, for each, when it was
+        last inside the camera's view (by the pinhole test of
+        ``field_of_view``), for the strategies' search values."""
         super().__init__()
+        self._search_points = np.asarray(search_points, float).reshape(-1, 3)
+        self._fov = (camera_fov_y_deg, camera_aspect)
         if decision_time_mode not in ("measured", "fixed", "zero"):
             raise ValueError(f"unknown decision time {decision_time_mode}")
         self._strategy = strategy
@@ -86,9 +102,8 @@ class GazeArbiter(LeafSystem):
             for side in ("right", "left")}
         self._gaze = self.DeclareAbstractInputPort("gaze_state",
                                                    Value(GazeState()))
-        self._detections = self.DeclareAbstractInputPort(
-            "detections", Value(DetectionSet()))
-        self._index = self.DeclareAbstractState(Value(ArbiterState()))
+        self._index = self.DeclareAbstractState(Value(ArbiterState(
+            search_last_seen=(-np.inf,) * len(self._search_points))))
         self._command_index = self.DeclareAbstractState(
             Value(FixationCommand()))
         self.DeclareStateOutputPort("fixation_command", self._command_index)
@@ -103,7 +118,7 @@ class GazeArbiter(LeafSystem):
         return (arbiter.pending is None
                 and gaze.fixation_id == arbiter.command.command_id
                 and gaze.settled(context.get_time())
-                and self._detections.Eval(context).fixation_id
+                and self._beliefs.Eval(context).fixation_id
                 == gaze.fixation_id)
 
     def _Tick(self, context, state):
@@ -120,11 +135,21 @@ class GazeArbiter(LeafSystem):
         state.get_mutable_abstract_state(self._command_index).set_value(
             arbiter.command)
 
+    def _searched(self, arbiter, gaze, eye, time) -> tuple:
+        """Search-point sighting times after the fixation just read."""
+        seen = in_field_of_view(eye, gaze.point, self._search_points,
+                                *self._fov)
+        return tuple(np.where(seen, time, arbiter.search_last_seen))
+
     def _decide(self, context, arbiter, time) -> ArbiterState:
+        gaze = self._gaze.Eval(context)
+        eye = gaze_geometry.eye_pose_world(gaze.q_goal)[:3, 3]
+        arbiter = dc.replace(arbiter, search_last_seen=self._searched(
+            arbiter, gaze, eye, time))
         inputs = DecisionInputs(
             time, arbiter.decision_count, self._beliefs.Eval(context),
             {side: port.Eval(context) for side, port in self._arms.items()},
-            self._gaze.Eval(context))
+            gaze, eye, np.array(arbiter.search_last_seen))
         start = wall_clock.perf_counter()
         decision = self._strategy.decide(inputs)
         elapsed = wall_clock.perf_counter() - start

@@ -1,10 +1,25 @@
-"""Gaze strategies: each answers "where next?" with a ``Decision``.
+"""Gaze strategies as the arbiter calls them: ``decide(DecisionInputs)``.
 
-``ArmTargetsStrategy`` is the scripted one: it looks at each arm's current
-target in turn.
+``ArmTargetsStrategy`` is the scripted one of the world-only set-up: it
+looks at each arm's current target in turn. ``ProblemStrategy`` adapts the
+strategies of ``gaze_strategies`` (reward, random, round_robin, uncertainty,
+reward_uncertainty, full_information): it turns the arms' controller states
+into outlooks, the decision they face next (eqs. 4-8 value the next
+decision: an option under way counts as ended at its current goal).
 """
 
+import dataclasses as dc
+
+import numpy as np
+
+from gazedrake.control.arm_option_controller import IDLE
+from gazedrake.control.policies import SideAssignment, gating_entity
 from gazedrake.decision.arbiter import Decision, DecisionInputs
+from gazedrake.decision.gaze_strategies import STRATEGIES, GazeProblem
+from gazedrake.decision.gaze_values import ArmOutlook
+from gazedrake.decision.smdp import (ArmPosition, ArmState, HandStatus,
+                                     Option, TableStatus)
+from gazedrake.random_streams import stream_rng
 
 
 class ArmTargetsStrategy:
@@ -22,3 +37,86 @@ class ArmTargetsStrategy:
         if target is None:
             return Decision(self._search_points[side], -1, {"arm": side})
         return Decision(tuple(target.position3), target_id, {"arm": side})
+
+
+def next_decision_state(arm) -> ArmState:
+    """The Table I state (tableStatus aside) in which an arm makes its next
+    decision: its current one when idle, else the one its option under way
+    ends in when it succeeds."""
+    state = arm.arm_state(TableStatus.OBJECTS_ON_TABLE)
+    if arm.phase == IDLE or arm.option < 0:
+        return state
+    option = Option(arm.option)
+    if option == Option.GRASP_OBJECT:
+        return dc.replace(state, arm_position=ArmPosition.ON_OBJECT,
+                          hand_status=HandStatus.GRASPING)
+    if option == Option.RELEASE_OBJECT:
+        return dc.replace(state, hand_status=HandStatus.EMPTY)
+    reached = {Option.MOVE_TO_OBJECT: ArmPosition.ON_OBJECT,
+               Option.MOVE_TO_CONTAINER: ArmPosition.ON_CONTAINER,
+               Option.MOVE_TO_TABLE: ArmPosition.ON_TABLE}[option]
+    return dc.replace(state, arm_position=reached)
+
+
+@dc.dataclass(frozen=True)
+class ProblemSettings:
+    """The Scenario's numbers a ``GazeProblem`` needs."""
+
+    seed: int
+    q: np.ndarray
+    model: object
+    search_points: np.ndarray
+    spawn_regions: dict
+    fov_y_deg: float
+    aspect: float
+    sensitivity: float
+    n_observations: int
+    new_entity_rate: float
+    fixation_cycle_time: float
+    discount: float
+
+
+class ProblemStrategy:
+    """A ``gaze_strategies`` strategy behind the arbiter's interface."""
+
+    def __init__(self, *, name, settings: ProblemSettings,
+                 sides: SideAssignment):
+        self._strategy = STRATEGIES[name]()
+        self._settings = settings
+        self._sides = sides
+
+    def outlook(self, side, arm, beliefs) -> ArmOutlook:
+        """What the arm's next decision depends on (``gaze_values``)."""
+        state = next_decision_state(arm)
+        grasping = state.hand_status == HandStatus.GRASPING
+        known = (self._sides.container(beliefs, side) is not None
+                 if grasping else bool(self._sides.objects(beliefs, side)))
+        table = TableStatus.OBJECTS_ON_TABLE if known or grasping \
+            else TableStatus.EMPTY
+        state = dc.replace(state, table_status=table)
+        gate = gating_entity(state, arm.target_id, self._sides, beliefs,
+                             side)
+        return ArmOutlook(side, state, gate, needs_search=not known)
+
+    def problem(self, inputs: DecisionInputs) -> GazeProblem:
+        s = self._settings
+        beliefs = inputs.beliefs
+        return GazeProblem(
+            time=inputs.time,
+            arms=tuple(self.outlook(side, arm, beliefs)
+                       for side, arm in inputs.arms.items()),
+            beliefs=tuple(b for b in beliefs.entities if not b.held),
+            search_points=s.search_points,
+            search_staleness=inputs.time - inputs.search_last_seen,
+            spawn_regions=s.spawn_regions, eye_position=inputs.eye_position,
+            q=s.q, model=s.model,
+            rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
+            fov_y_deg=s.fov_y_deg, aspect=s.aspect,
+            sensitivity=s.sensitivity, n_observations=s.n_observations,
+            new_entity_rate=s.new_entity_rate,
+            fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
+            decision_count=inputs.decision_count)
+
+    def decide(self, inputs: DecisionInputs) -> Decision:
+        choice = self._strategy.decide(self.problem(inputs))
+        return Decision(tuple(choice.point), choice.entity_id, choice.values)

@@ -8,6 +8,7 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
+from gazedrake.perception.detector import DetectionSet
 from gazedrake.world.task import ObjectStatus
 
 
@@ -20,8 +21,11 @@ class OracleBeliefs(LeafSystem):
         name: OracleBeliefs
         input_ports:
         - world_state
+        - detections
         output_ports:
         - beliefs
+
+    ``detections`` only tells which fixation the beliefs are current for.
     """
 
     def __init__(self, *, scene):
@@ -32,20 +36,26 @@ class OracleBeliefs(LeafSystem):
         self._object_ids = [e.entity_id for e in scene.objects]
         self._world = self.DeclareAbstractInputPort("world_state",
                                                     Value(object()))
-        self._memo = (None, BeliefSet())
-        """The last world snapshot and its beliefs: Drake recomputes this
-        output after every tick, the answer changes only with the world."""
+        self._detections = self.DeclareAbstractInputPort(
+            "detections", Value(DetectionSet()))
+        self._memo = (None, None, BeliefSet())
+        """The last world snapshot, fixation id and their beliefs: Drake
+        recomputes this output after every tick, the answer changes only
+        with them."""
         self.DeclareAbstractOutputPort(
             "beliefs", lambda: Value(BeliefSet()), self._CalcBeliefs,
-            prerequisites_of_calc={self._world.ticket()})
+            prerequisites_of_calc={self._world.ticket(),
+                                   self._detections.ticket()})
 
     def _CalcBeliefs(self, context, output):
         world = self._world.Eval(context)
-        if world is not self._memo[0]:
-            self._memo = (world, self._beliefs(world))
-        output.set_value(self._memo[1])
+        fixation_id = self._detections.Eval(context).fixation_id
+        if world is not self._memo[0] or fixation_id != self._memo[1]:
+            self._memo = (world, fixation_id,
+                          self._beliefs(world, fixation_id))
+        output.set_value(self._memo[2])
 
-    def _beliefs(self, world) -> BeliefSet:
+    def _beliefs(self, world, fixation_id) -> BeliefSet:
         seen = 0.0  # the truth is always current
         entities = [exact_belief(i, "container", p, seen)
                     for i, p in self._containers]
@@ -56,4 +66,4 @@ class OracleBeliefs(LeafSystem):
                 entities.append(exact_belief(
                     self._object_ids[slot], "object", world.positions[slot],
                     seen, held=status == in_hand))
-        return BeliefSet(tuple(entities), world.version)
+        return BeliefSet(tuple(entities), world.version, fixation_id)

@@ -265,6 +265,24 @@ class VisualMemory:
         self.time = -math.inf
         self._beliefs: dict[int, EntityBelief] = {}
 
+    @classmethod
+    def restored(cls, model, n_particles, *, rng, beliefs, time,
+                 diffusion_std=0.01, unseen_interval=3.0) -> VisualMemory:
+        """A memory holding ``beliefs`` at ``time``: how a system whose
+        state is an immutable snapshot of beliefs applies one event."""
+        memory = cls(model, n_particles, rng=rng,
+                     diffusion_std=diffusion_std,
+                     unseen_interval=unseen_interval)
+        memory.time = time
+        memory._beliefs = {b.entity_id: b for b in beliefs}
+        return memory
+
+    def next_diffusion_time(self) -> float:
+        """When the next unseen-diffusion falls due (inf: none can)."""
+        due = [b.last_diffused + self.unseen_interval
+               for b in self._beliefs.values() if not b.held]
+        return min(due, default=math.inf)
+
     def __len__(self) -> int:
         return len(self._beliefs)
 

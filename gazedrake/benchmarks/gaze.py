@@ -1,0 +1,84 @@
+"""Timing of the reward-based gaze decision (``RewardStrategy.decide``).
+
+Figures: median and 95th percentile (ms) over repeated decisions with 5 and
+10 entities in memory (two containers, the rest objects), 500 particles per
+belief, 20 imaginary observations, five search points and a synthetic
+405-cell observation model. The right arm is about to grasp an uncertain
+object, the left about to release over its container, so both arms' V^p are
+computed at every candidate. Target: median < 5 ms at 10 entities.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gazedrake.decision.gaze_strategies import GazeProblem, RewardStrategy
+from gazedrake.decision.gaze_values import ArmOutlook
+from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, TableStatus, load_q
+from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.particle_filter import EntityBelief
+
+EYE = np.array([0.063, -0.034, 0.341])
+OBJECT_Z, CONTAINER_Z = 0.02, 0.015
+N_PARTICLES, N_OBSERVATIONS = 500, 20
+POLICY = Path(__file__).resolve().parents[2] / "models" / "arm_policy.npz"
+SEARCH_POINTS = np.array([[0.45, 0.0, 0.0], [0.35, -0.2, 0.0], [0.35, 0.2, 0.0],
+                          [0.55, -0.2, 0.0], [0.55, 0.2, 0.0]])
+
+
+def _belief(entity_id: int, kind: str, centre, spread: float, rng: np.random.Generator) -> EntityBelief:
+    particles = np.asarray(centre) + spread * rng.standard_normal((N_PARTICLES, 2))
+    height = CONTAINER_Z if kind == "container" else OBJECT_Z
+    return EntityBelief(entity_id, kind, height, particles, np.full(N_PARTICLES, 1 / N_PARTICLES), 0.0, 0.0)
+
+
+def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: ObservationModel) -> GazeProblem:
+    """A decision with ``n_entities`` beliefs (ids 0, 1 the containers) and both arms gated."""
+    containers = [_belief(0, "container", (0.35, -0.3), 0.01, rng), _belief(1, "container", (0.35, 0.3), 0.01, rng)]
+    objects = [_belief(k, "object", (rng.uniform(0.3, 0.6), rng.uniform(-0.3, 0.3)), 0.015, rng)
+               for k in range(2, n_entities)]
+    to_grasp = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
+    to_release = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+    arms = (ArmOutlook("right", to_grasp, 2), ArmOutlook("left", to_release, 1))
+    regions = {"right": np.array([[0.45, -0.2, 0.0]]), "left": np.array([[0.45, 0.2, 0.0]])}
+    return GazeProblem(
+        time=10.0, arms=arms, beliefs=tuple(containers + objects), search_points=SEARCH_POINTS,
+        search_staleness=np.full(len(SEARCH_POINTS), 5.0), spawn_regions=regions, eye_position=EYE,
+        q=q, model=model, rng=rng, n_observations=N_OBSERVATIONS,
+    )
+
+
+def _decision_ms(problem: GazeProblem, repeats: int) -> np.ndarray:
+    """Wall time of each decision; every call gets a fresh copy of the problem, so
+    nothing the problem caches (views, candidates) carries over between calls."""
+    strategy = RewardStrategy()
+    strategy.decide(dataclasses.replace(problem))  # warm-up
+    times = np.empty(repeats)
+    for k in range(repeats):
+        fresh = dataclasses.replace(problem)
+        start = time.perf_counter()
+        strategy.decide(fresh)
+        times[k] = time.perf_counter() - start
+    return times * 1e3
+
+
+def run(repeats: int = 100, seed: int = 0) -> dict[str, float]:
+    """Measure and return the figures (ms)."""
+    rng = np.random.default_rng(seed)
+    q = load_q(POLICY).q
+    model = ObservationModel.synthetic(EYE)
+    figures = {}
+    for n_entities in (5, 10):
+        times = _decision_ms(scene(n_entities, rng, q, model), repeats)
+        figures[f"reward_decide_{n_entities}_entities_median_ms"] = float(np.median(times))
+        figures[f"reward_decide_{n_entities}_entities_p95_ms"] = float(np.percentile(times, 95))
+    return figures
+
+
+if __name__ == "__main__":
+    for name, value in run().items():
+        print(f"{name}: {value:.3f}")

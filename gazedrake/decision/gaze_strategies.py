@@ -1,0 +1,321 @@
+"""Gaze strategies on a plain :class:`GazeProblem` (no Drake): where to look next.
+
+Candidate fixations are the belief means of the entities in memory (at their
+heights), in entity-id order, followed by the search points. Every strategy
+answers with a :class:`GazeChoice`: the point, the entity it is for (-1 for a
+search point) and plain numbers for the log.
+
+- ``reward`` (paper, eqs. 4-8): per arm, V^p at every candidate from
+  imaginary observations of the arm's gating entity, which count whenever
+  that entity is in the candidate's view (peripheral vision), plus the search
+  value at search points covering the arm's side; gaze goes to the arm with
+  the largest gain, at its best candidate.
+- ``random``, ``round_robin``: the paper's baselines, over all candidates.
+- ``uncertainty`` (Unc): largest expected reduction of positional
+  uncertainty, summed over the entities in view; a search point adds, for
+  each side its view covers, p_new * trace(covariance of that side's spawn
+  region), the uncertainty a newly found entity loses.
+- ``reward_uncertainty`` (RU): the (arm, candidate) with the largest V^p,
+  without subtracting V^o.
+- ``full_information`` (Sprague & Ballard): like ``reward``, but a look makes
+  p_location = 1 for the fixated entity only (no periphery, no noise).
+
+Fallback of the value-based strategies (the paper is silent): when no look is
+expected to change any arm's value (every gain at most ``min_gain``), they
+look at the stalest search point (ties: the first), so an idle gaze keeps
+the memory fresh. Without search points they take the best candidate anyway.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from gazedrake.decision import gaze_values as gv
+from gazedrake.perception.field_of_view import in_field_of_view
+from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.particle_filter import EntityBelief
+
+DEFAULT_MIN_GAIN = 1e-6
+"""Gain (reward units) at or below which a look counts as worthless."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GazeProblem:
+    """Everything a strategy may use for one decision.
+
+    ``time`` is the simulator time of the decision (logged). ``beliefs`` are
+    sorted by entity id on construction; each is a candidate fixation, so the
+    caller leaves out what is not worth a look (a held object, say). ``spawn_regions``
+    maps each arm's side to points (K, 3) covering the table area where that
+    side's new entities appear; a search point covers a side when one of
+    them is in its view. ``search_staleness`` (S,) is the time (s) since any
+    part of each search point's view was last seen (inf: never).
+    ``discount`` is the SMDP's gamma.
+    """
+
+    time: float
+    arms: tuple[gv.ArmOutlook, ...]
+    beliefs: tuple[EntityBelief, ...]
+    search_points: np.ndarray
+    search_staleness: np.ndarray
+    spawn_regions: Mapping[str, np.ndarray]
+    eye_position: np.ndarray
+    q: np.ndarray
+    model: ObservationModel
+    rng: np.random.Generator
+    fov_y_deg: float = 50.0
+    aspect: float = 320 / 240
+    sensitivity: float = 0.01
+    n_observations: int = 20
+    new_entity_rate: float = 1 / 120
+    fixation_cycle_time: float = 0.75
+    discount: float = 0.9
+    decision_count: int = 0
+
+    def __post_init__(self) -> None:
+        normalised = {
+            "arms": tuple(self.arms),
+            "beliefs": tuple(sorted(self.beliefs, key=lambda b: b.entity_id)),
+            "search_points": np.asarray(self.search_points, dtype=float).reshape(-1, 3),
+            "search_staleness": np.asarray(self.search_staleness, dtype=float).reshape(-1),
+            "eye_position": np.asarray(self.eye_position, dtype=float).reshape(3),
+        }
+        for name, value in normalised.items():
+            object.__setattr__(self, name, value)
+        if not self.arms:
+            raise ValueError("need at least one arm")
+        if self.search_staleness.size != self.search_points.shape[0]:
+            raise ValueError("need one staleness per search point")
+        missing = {a.side for a in self.arms} - set(self.spawn_regions)
+        if missing:
+            raise ValueError(f"no spawn region for arm side(s) {sorted(missing)}")
+
+    @functools.cached_property
+    def entity_ids(self) -> np.ndarray:
+        """Ids of the beliefs, ascending, (B,)."""
+        return np.array([b.entity_id for b in self.beliefs], dtype=int)
+
+    @functools.cached_property
+    def entity_points(self) -> np.ndarray:
+        """Belief means with heights, (B, 3)."""
+        return np.array([b.position3 for b in self.beliefs]).reshape(-1, 3)
+
+    @functools.cached_property
+    def candidates(self) -> np.ndarray:
+        """Entity fixation points then search points, (B + S, 3)."""
+        return np.vstack([self.entity_points, self.search_points])
+
+    @functools.cached_property
+    def candidate_ids(self) -> np.ndarray:
+        """Entity id of each candidate, -1 for search points."""
+        return np.concatenate([self.entity_ids, np.full(self.search_points.shape[0], -1)])
+
+    def belief(self, entity_id: int) -> EntityBelief:
+        for b in self.beliefs:
+            if b.entity_id == entity_id:
+                return b
+        raise ValueError(f"entity {entity_id} gates an arm but is not in memory")
+
+    @functools.cached_property
+    def entity_in_view(self) -> np.ndarray:
+        """(C, B): whether each candidate fixation sees each entity's belief mean."""
+        return in_field_of_view(self.eye_position, self.candidates, self.entity_points,
+                                self.fov_y_deg, self.aspect)
+
+    def sees(self, entity_id: int) -> np.ndarray:
+        """(C,): which candidates see ``entity_id``."""
+        return self.entity_in_view[:, self.entity_ids == entity_id].any(axis=1)
+
+    @functools.cached_property
+    def coverage(self) -> dict[str, np.ndarray]:
+        """Side -> (S,): whether each search point's view reaches that side's spawn region."""
+        sides = list(self.spawn_regions)
+        regions = [np.asarray(self.spawn_regions[side], dtype=float).reshape(-1, 3) for side in sides]
+        seen = in_field_of_view(self.eye_position, self.search_points, np.vstack(regions),
+                                self.fov_y_deg, self.aspect)
+        splits = np.cumsum([len(r) for r in regions])[:-1]
+        return {side: part.any(axis=1) for side, part in zip(sides, np.split(seen, splits, axis=1))}
+
+    def p_new(self) -> np.ndarray:
+        """(S,): probability that a search point's view holds an entity new to memory."""
+        return gv.new_entity_probability(self.search_staleness, self.new_entity_rate)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class GazeChoice:
+    """Where to look (``point`` (3,)), for which entity (-1: search) and why."""
+
+    point: np.ndarray
+    entity_id: int
+    values: dict
+
+
+Imagination = Callable[[GazeProblem, gv.ArmOutlook, EntityBelief, float], np.ndarray]
+"""V^p (C,) of an arm with a gating entity, given its belief and V^o."""
+
+
+def observed_values(problem: GazeProblem, arm: gv.ArmOutlook, belief: EntityBelief, current: float) -> np.ndarray:
+    """Eq. 8 with the observation model; the entity counts wherever it is in view."""
+    in_view = problem.sees(belief.entity_id)
+    return gv.fixation_values(problem.q, arm, belief, problem.candidates, problem.model,
+                              problem.n_observations, problem.sensitivity, problem.rng, in_view, current)
+
+
+def fully_informed_values(problem: GazeProblem, arm: gv.ArmOutlook, belief: EntityBelief,
+                          current: float) -> np.ndarray:
+    """Sprague & Ballard: fixating the entity makes p_location = 1; other looks change nothing."""
+    values = np.full(problem.candidates.shape[0], current)
+    values[problem.candidate_ids == arm.entity_id] = gv.best_value(problem.q, arm.state, 1.0)
+    return values
+
+
+def arm_gains(problem: GazeProblem, imagine: Imagination) -> tuple[gv.ArmGain, ...]:
+    """V^o and V^p per candidate of every arm (eqs. 5-8 and the search value)."""
+    return tuple(_arm_gain(problem, arm, imagine) for arm in problem.arms)
+
+
+def _arm_gain(problem: GazeProblem, arm: gv.ArmOutlook, imagine: Imagination) -> gv.ArmGain:
+    n_candidates = problem.candidates.shape[0]
+    if arm.needs_search:
+        current = gv.unknown_value(problem.q, arm.state, problem.discount, problem.fixation_cycle_time)
+        values = np.full(n_candidates, current)
+    elif arm.entity_id < 0:
+        current = gv.current_value(problem.q, arm, None, problem.sensitivity)
+        values = np.full(n_candidates, current)
+    else:
+        belief = problem.belief(arm.entity_id)
+        current = gv.current_value(problem.q, arm, belief, problem.sensitivity)
+        values = imagine(problem, arm, belief, current)
+    search = gv.search_value(problem.q, arm, problem.search_staleness, problem.coverage[arm.side],
+                             problem.new_entity_rate, problem.fixation_cycle_time, problem.discount)
+    values[len(problem.beliefs):] += search
+    return gv.ArmGain(arm.side, current, values)
+
+
+def _choice(problem: GazeProblem, candidate: int, values: dict) -> GazeChoice:
+    values = {"time": float(problem.time), "candidate": int(candidate), **values}
+    return GazeChoice(problem.candidates[candidate].copy(), int(problem.candidate_ids[candidate]), values)
+
+
+def _check_candidates(problem: GazeProblem) -> int:
+    n_candidates = problem.candidates.shape[0]
+    if n_candidates == 0:
+        raise ValueError("no candidate fixation: no entity in memory and no search point")
+    return n_candidates
+
+
+def _gain_log(gains: tuple[gv.ArmGain, ...]) -> dict:
+    log = {}
+    for g in gains:
+        log[f"{g.side}_current"] = float(g.current)
+        log[f"{g.side}_gain"] = g.gain
+        log[f"{g.side}_values"] = [float(v) for v in g.values]
+    return log
+
+
+def _stalest_search(problem: GazeProblem) -> int:
+    return len(problem.beliefs) + int(np.argmax(problem.search_staleness))
+
+
+class _ValueStrategy:
+    """Shared shape of the value-based strategies: gains per arm, a pick, the fallback."""
+
+    name = ""
+    imagine: Imagination = staticmethod(observed_values)
+
+    def __init__(self, min_gain: float = DEFAULT_MIN_GAIN):
+        self.min_gain = min_gain
+
+    def _pick(self, gains: tuple[gv.ArmGain, ...]) -> int:
+        """Index of the arm whose best candidate is looked at."""
+        return gv.select_arm(gains)
+
+    def decide(self, problem: GazeProblem) -> GazeChoice:
+        _check_candidates(problem)
+        gains = arm_gains(problem, self.imagine)
+        log = {"strategy": self.name, **_gain_log(gains)}
+        if max(g.gain for g in gains) <= self.min_gain and problem.search_points.shape[0]:
+            return _choice(problem, _stalest_search(problem), {**log, "arm": "", "fallback": 1.0})
+        arm = gains[self._pick(gains)]
+        return _choice(problem, arm.best, {**log, "arm": arm.side, "fallback": 0.0})
+
+
+class RewardStrategy(_ValueStrategy):
+    """The paper's reward-based gaze (eqs. 4-8) with peripheral vision and search."""
+
+    name = "reward"
+
+
+class FullInformationStrategy(_ValueStrategy):
+    """Reward-based gaze under Sprague & Ballard's assumption that a look removes all uncertainty."""
+
+    name = "full_information"
+    imagine = staticmethod(fully_informed_values)
+
+
+class RewardUncertaintyStrategy(_ValueStrategy):
+    """RU: the arm whose best candidate has the largest V^p itself (no V^o subtracted)."""
+
+    name = "reward_uncertainty"
+
+    def _pick(self, gains: tuple[gv.ArmGain, ...]) -> int:
+        return int(np.argmax([g.values[g.best] for g in gains]))
+
+
+class RandomStrategy:
+    """Uniform over the candidates: entities in memory and search points."""
+
+    def decide(self, problem: GazeProblem) -> GazeChoice:
+        candidate = int(problem.rng.integers(_check_candidates(problem)))
+        return _choice(problem, candidate, {"strategy": "random"})
+
+
+class RoundRobinStrategy:
+    """Entities in memory in id order, then the search points, by decision count."""
+
+    def decide(self, problem: GazeProblem) -> GazeChoice:
+        candidate = problem.decision_count % _check_candidates(problem)
+        return _choice(problem, candidate, {"strategy": "round_robin"})
+
+
+def uncertainty_reductions(problem: GazeProblem) -> np.ndarray:
+    """Expected reduction of trace(cov) per candidate (C,), see the module docstring."""
+    reductions = np.zeros(problem.candidates.shape[0])
+    for k, belief in enumerate(problem.beliefs):
+        reductions += gv.uncertainty_reduction(belief, problem.candidates, problem.model,
+                                               problem.n_observations, problem.rng, problem.entity_in_view[:, k])
+    p_new = problem.p_new()
+    for side, region in problem.spawn_regions.items():
+        reductions[len(problem.beliefs):] += np.where(problem.coverage[side], p_new * spawn_spread(region), 0.0)
+    return reductions
+
+
+def spawn_spread(region: np.ndarray) -> float:
+    """trace of the (x, y) covariance of a spawn region's points (K, 3), spread evenly
+    over the region: the positional uncertainty of an entity known only to be there."""
+    return float(np.var(np.asarray(region, dtype=float)[:, :2], axis=0).sum())
+
+
+class UncertaintyStrategy:
+    """Unc: the candidate with the largest expected reduction of positional uncertainty."""
+
+    def decide(self, problem: GazeProblem) -> GazeChoice:
+        _check_candidates(problem)
+        reductions = uncertainty_reductions(problem)
+        return _choice(problem, int(np.argmax(reductions)),
+                       {"strategy": "uncertainty", "reductions": [float(r) for r in reductions]})
+
+
+STRATEGIES = {
+    "reward": RewardStrategy,
+    "random": RandomStrategy,
+    "round_robin": RoundRobinStrategy,
+    "uncertainty": UncertaintyStrategy,
+    "reward_uncertainty": RewardUncertaintyStrategy,
+    "full_information": FullInformationStrategy,
+}
+"""Strategy name (as in the Scenario) -> class; every class builds with no arguments."""

@@ -1,0 +1,115 @@
+"""Triangulator: the Detector's blobs of one fixation -> 3-D estimates."""
+
+import dataclasses as dc
+from typing import NamedTuple
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+
+from gazedrake.immutable import Immutable, frozen_array
+from gazedrake.perception.detector import DetectionSet
+from gazedrake.perception.triangulation import (NoiseModel,
+                                                estimate_fixation,
+                                                intrinsics_from_camera_config)
+from gazedrake.world.scene_models import CONTAINER_SIZE
+
+NOISE_STREAM = 4
+"""Middle word of the noise generator's seed ``[seed, 4, fixation_id]``,
+keeping this stream apart from the trial's other random streams."""
+
+
+class EntityEstimate(NamedTuple):
+    """One entity's triangulated position."""
+
+    entity_id: int
+    estimate_xy: np.ndarray
+    """(2,) world x, y (m), read-only."""
+
+    height: float
+    """The plane height the ray was intersected with (m)."""
+
+
+@dc.dataclass(frozen=True)
+class ObservationSet(Immutable):
+    """What one fixation told the robot about where things are."""
+
+    fixation_id: int = 0
+    time: float = -1.0
+    point: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array([1.0, 0.0, 0.0]))
+    """The fixation point."""
+
+    eye_position: np.ndarray = dc.field(
+        default_factory=lambda: frozen_array(np.zeros(3)))
+    """The right eye's position as the robot believes it (from its noisy
+    joint readings)."""
+
+    estimates: tuple = ()
+    """``EntityEstimate``s, in the Detector's order (by entity id)."""
+
+
+def plane_heights(scene) -> dict[int, float]:
+    """Entity id -> height of the plane its blob is triangulated onto.
+
+    Objects: their centre, one radius above the table. Containers: half
+    their height above the table. A container's blob mixes its floor, the
+    walls' faces and their rims. Measured without noise over four fixations
+    near and on the containers, the centroid cast onto the mid-height plane
+    lands 1 to 6 mm from the base centre in x-y, onto the base plane 6 to
+    12 mm and onto the rim plane 13 to 19 mm.
+    """
+    heights = {e.entity_id: scene.object_height() for e in scene.objects}
+    for container in scene.containers.values():
+        heights[container.entity_id] = (scene.table_height
+                                        + CONTAINER_SIZE[2] / 2)
+    return heights
+
+
+class Triangulator(LeafSystem):
+    """Casts each detected blob's centroid onto its entity's plane from the
+    camera pose the robot believes, with the noise of ``NoiseModel``.
+
+    .. pydrake_system::
+
+        name: Triangulator
+        input_ports:
+        - detections
+        output_ports:
+        - observations
+
+    ``detections``: the Detector's ``DetectionSet`` (fixation, the true head
+    angles at image time, the blobs). ``observations``: an
+    ``ObservationSet``. The noise of fixation k comes from
+    ``numpy.random.default_rng([seed, 4, k])``, so an output is a pure
+    function of its input and the seed.
+    """
+
+    def __init__(self, *, camera_config, heights, noise: NoiseModel, seed):
+        """``heights`` maps every entity id the Detector can report to its
+        plane height (see ``plane_heights``)."""
+        super().__init__()
+        self._intrinsics = intrinsics_from_camera_config(camera_config)
+        self._heights = dict(heights)
+        self._noise = noise
+        self._seed = int(seed)
+        self._detections = self.DeclareAbstractInputPort(
+            "detections", Value(DetectionSet()))
+        self._observations = self.DeclareAbstractOutputPort(
+            "observations", lambda: Value(ObservationSet()),
+            self._CalcObservations,
+            prerequisites_of_calc={self._detections.ticket()})
+
+    def _CalcObservations(self, context, output):
+        seen = self._detections.Eval(context)
+        rng = np.random.default_rng([self._seed, NOISE_STREAM,
+                                     seen.fixation_id])
+        result = estimate_fixation(
+            seen.detections, seen.head_positions, intrinsics=self._intrinsics,
+            heights=self._heights, noise=self._noise, rng=rng)
+        estimates = tuple(
+            EntityEstimate(int(i), frozen_array(p[:2]), float(p[2]))
+            for i, p in zip(result.entity_ids, result.estimates))
+        output.set_value(ObservationSet(
+            seen.fixation_id, seen.time, seen.point,
+            frozen_array(result.believed_camera_pose[:3, 3]), estimates))

@@ -1,0 +1,168 @@
+"""VisualMemorySystem: the particle-filter visual memory as a LeafSystem.
+
+A thin adapter around ``particle_filter.VisualMemory``. Its state is an
+immutable ``MemoryState``; each event (the observations of a fixation, a
+grasp or release by an arm, a due unseen-diffusion) rebuilds the memory from
+the snapshot, applies the event with a random stream keyed by the event, and
+stores the new snapshot. The memory learns about grasps and releases from
+the arms (proprioception), never from the ground truth: a grasped object's
+belief is the palm, an object released over its container (the arm on its
+container) leaves the memory and is not re-learnt when seen there, one
+released elsewhere is where the palm let it go.
+"""
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import Value
+from pydrake.systems.framework import LeafSystem
+
+from gazedrake.decision.smdp import ArmPosition, HandStatus
+from gazedrake.immutable import Immutable
+from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.particle_filter import VisualMemory
+from gazedrake.perception.triangulator import ObservationSet
+from gazedrake.random_streams import stream_rng
+from gazedrake.world.scene import SIDES
+
+DIFFUSION_COUNTER_OFFSET = 10**9
+HAND_COUNTER_OFFSET = 2 * 10**9
+"""Diffusion and hand events draw from the memory stream above these
+counters, apart from the per-fixation draws (counter = fixation id)."""
+
+
+@dc.dataclass(frozen=True)
+class MemoryState(Immutable):
+    beliefs: BeliefSet = BeliefSet()
+    holding: tuple = (-1, -1)
+    """Object each arm (right, left) holds, as the memory knows it."""
+
+    retired: frozenset = frozenset()
+    """Objects placed in a container: gone from the task."""
+
+    next_diffusion: float = np.inf
+    diffusion_count: int = 0
+
+
+@dc.dataclass(frozen=True)
+class MemorySettings:
+    seed: int
+    model: object
+    n_particles: int
+    diffusion_std: float
+    unseen_interval: float
+    kinds: dict
+    """Entity id -> "object" or "container"."""
+
+
+class VisualMemorySystem(LeafSystem):
+    """One particle filter per entity seen, updated at every fixation.
+
+    .. pydrake_system::
+
+        name: VisualMemorySystem
+        input_ports:
+        - observations
+        - right_arm_status
+        - left_arm_status
+        - right_palm_position
+        - left_palm_position
+        output_ports:
+        - beliefs
+    """
+
+    def __init__(self, *, settings: MemorySettings, event_period, log):
+        super().__init__()
+        self._settings = settings
+        self._log = log
+        self._observations = self.DeclareAbstractInputPort(
+            "observations", Value(ObservationSet()))
+        self._arms = [self.DeclareAbstractInputPort(
+            f"{side}_arm_status", Value(object())) for side in SIDES]
+        self._palms = [self.DeclareVectorInputPort(
+            f"{side}_palm_position", 3) for side in SIDES]
+        self._index = self.DeclareAbstractState(Value(MemoryState()))
+        self._beliefs_index = self.DeclareAbstractState(Value(BeliefSet()))
+        self.DeclareStateOutputPort("beliefs", self._beliefs_index)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(
+            event_period, 0.0, self._Tick)
+
+    def memory_state(self, context) -> MemoryState:
+        return context.get_abstract_state(self._index).get_value()
+
+    def _memory(self, state: MemoryState, time, counter) -> VisualMemory:
+        s = self._settings
+        return VisualMemory.restored(
+            s.model, s.n_particles, rng=stream_rng(s.seed, "memory", counter),
+            beliefs=state.beliefs.entities, time=time,
+            diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval)
+
+    def _Tick(self, context, state):
+        time = context.get_time()
+        before = current = self.memory_state(context)
+        observations = self._observations.Eval(context)
+        if observations.fixation_id > current.beliefs.fixation_id:
+            current = self._observe(current, observations)
+        for arm in range(len(SIDES)):
+            current = self._follow_hand(context, current, arm, time)
+        if time >= current.next_diffusion:
+            current = self._diffuse(current, time)
+        if current is not before:
+            state.get_mutable_abstract_state(self._index).set_value(current)
+            state.get_mutable_abstract_state(self._beliefs_index).set_value(
+                current.beliefs)
+
+    def _snapshot(self, current, memory, fixation_id=None, **changes):
+        beliefs = BeliefSet(
+            tuple(memory.beliefs()), current.beliefs.version + 1,
+            current.beliefs.fixation_id if fixation_id is None
+            else fixation_id)
+        return dc.replace(current, beliefs=beliefs,
+                          next_diffusion=memory.next_diffusion_time(),
+                          **changes)
+
+    def _observe(self, current, observations: ObservationSet):
+        memory = self._memory(current, observations.time,
+                              observations.fixation_id)
+        detections = [
+            (e.entity_id, self._settings.kinds[e.entity_id],
+             np.asarray(e.estimate_xy), e.height)
+            for e in observations.estimates
+            if e.entity_id not in current.retired
+            and np.all(np.isfinite(e.estimate_xy))]
+        memory.observe(observations.time, observations.point, detections)
+        return self._snapshot(current, memory, observations.fixation_id)
+
+    def _follow_hand(self, context, current, arm, time):
+        status = self._arms[arm].Eval(context)
+        held = current.holding[arm]
+        grasping = status.hand_status == HandStatus.GRASPING
+        if grasping == (held >= 0):
+            return current
+        palm = self._palms[arm].Eval(context)[:2]
+        memory = self._memory(current, time, HAND_COUNTER_OFFSET
+                              + current.beliefs.version)
+        holding = list(current.holding)
+        retired = current.retired
+        if grasping:
+            held = status.held_id
+            if held in memory:
+                memory.hold(held, palm, time)
+            holding[arm] = held
+        else:
+            if held in memory and status.arm_position == \
+                    ArmPosition.ON_CONTAINER:
+                memory.remove(held)
+                retired = retired | {held}
+            elif held in memory:
+                memory.release(held, palm, time)
+            holding[arm] = -1
+        return self._snapshot(current, memory, holding=tuple(holding),
+                              retired=retired)
+
+    def _diffuse(self, current, time):
+        memory = self._memory(current, time, DIFFUSION_COUNTER_OFFSET
+                              + current.diffusion_count)
+        memory.advance_to(time)
+        return self._snapshot(current, memory,
+                              diffusion_count=current.diffusion_count + 1)

@@ -1,0 +1,227 @@
+"""Tests of the gaze strategies on plain GazeProblems (no Drake)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from gazedrake.decision import gaze_values as gv
+from gazedrake.decision.gaze_strategies import (
+    STRATEGIES,
+    FullInformationStrategy,
+    GazeChoice,
+    GazeProblem,
+    RandomStrategy,
+    RewardStrategy,
+    RewardUncertaintyStrategy,
+    RoundRobinStrategy,
+    UncertaintyStrategy,
+    arm_gains,
+    fully_informed_values,
+    observed_values,
+    spawn_spread,
+    uncertainty_reductions,
+)
+from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, TableStatus, load_q
+from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.particle_filter import EntityBelief
+
+EYE = np.array([0.063, -0.034, 0.341])
+OBJECT_Z, CONTAINER_Z = 0.02, 0.015
+TO_GRASP = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
+TO_RELEASE = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+IDLE = ArmState(ArmPosition.ON_TABLE, HandStatus.EMPTY, TableStatus.EMPTY)
+SEARCH = np.array([[0.45, 0.0, 0.0], [0.4, -0.25, 0.0], [0.4, 0.25, 0.0]])
+
+
+def _region(y_low, y_high):
+    xs, ys = np.meshgrid(np.linspace(0.3, 0.6, 4), np.linspace(y_low, y_high, 4))
+    return np.column_stack([xs.ravel(), ys.ravel(), np.zeros(16)])
+
+
+REGIONS = {"right": _region(-0.35, -0.1), "left": _region(0.1, 0.35)}
+
+
+@pytest.fixture(scope="module")
+def q():
+    return load_q(Path(__file__).resolve().parents[1] / "models" / "arm_policy.npz").q
+
+
+@pytest.fixture(scope="module")
+def model():
+    return ObservationModel.synthetic(EYE, foveal_std=0.003, peripheral_std=0.02)
+
+
+def _belief(entity_id, centre, spread, kind="object", n=500, seed=None):
+    rng = np.random.default_rng(entity_id if seed is None else seed)
+    particles = np.asarray(centre, dtype=float) + spread * rng.standard_normal((n, 2))
+    height = CONTAINER_Z if kind == "container" else OBJECT_Z
+    return EntityBelief(entity_id, kind, height, particles, np.full(n, 1 / n), 0.0, 0.0)
+
+
+def _problem(q, model, arms, beliefs, staleness=(0.0, 0.0, 0.0), search=SEARCH, seed=0, **kwargs):
+    return GazeProblem(time=10.0, arms=tuple(arms), beliefs=tuple(beliefs), search_points=search,
+                       search_staleness=np.asarray(staleness, dtype=float), spawn_regions=REGIONS,
+                       eye_position=EYE, q=q, model=model, rng=np.random.default_rng(seed), **kwargs)
+
+
+def _two_graspers(q, model, right_spread, left_spread, **kwargs):
+    beliefs = [_belief(2, (0.4, -0.2), right_spread), _belief(3, (0.4, 0.2), left_spread)]
+    arms = [gv.ArmOutlook("right", TO_GRASP, 2), gv.ArmOutlook("left", TO_GRASP, 3)]
+    return _problem(q, model, arms, beliefs, **kwargs)
+
+
+# --- reward (eqs. 4-8) ------------------------------------------------------------
+
+@pytest.mark.parametrize("uncertain_side, target", [("right", 2), ("left", 3)])
+def test_the_arm_with_the_uncertain_target_gets_the_gaze(q, model, uncertain_side, target):
+    spreads = (0.02, 0.001) if uncertain_side == "right" else (0.001, 0.02)
+    choice = RewardStrategy().decide(_two_graspers(q, model, *spreads))
+    assert (choice.entity_id, choice.values["arm"]) == (target, uncertain_side)
+    assert choice.values[f"{uncertain_side}_gain"] > 0.1
+
+
+def test_with_both_targets_certain_the_gains_vanish_and_gaze_searches(q, model):
+    problem = _two_graspers(q, model, 0.001, 0.001, staleness=(3.0, 9.0, 1.0))
+    for gain in arm_gains(problem, observed_values):
+        assert abs(gain.gain) < 1e-5
+    choice = RewardStrategy().decide(problem)
+    assert choice.entity_id == -1 and choice.values["fallback"] == 1.0
+    np.testing.assert_array_equal(choice.point, SEARCH[1])  # the stalest
+
+
+def test_the_chosen_arm_never_has_a_negative_gain(q, model):
+    """Up to the Monte Carlo noise of 20 observations (1e-3 reward units, see test_gaze_values)."""
+    rng = np.random.default_rng(11)
+    for seed in range(20):
+        beliefs = [_belief(k, (rng.uniform(0.3, 0.6), rng.uniform(-0.3, 0.3)), rng.uniform(0.001, 0.03),
+                           seed=seed * 10 + k) for k in range(4)]
+        states = [TO_GRASP, TO_RELEASE]
+        arms = [gv.ArmOutlook("right", states[rng.integers(2)], 0),
+                gv.ArmOutlook("left", states[rng.integers(2)], 1)]
+        problem = _problem(q, model, arms, beliefs, search=SEARCH[:0], staleness=(), seed=seed)
+        gains = arm_gains(problem, observed_values)
+        assert gains[gv.select_arm(gains)].gain > -1e-3
+
+
+def test_peripheral_vision_counts(q, model):
+    """A look at a neighbour of the target also sharpens the target; a look far away does not."""
+    sharp_periphery = ObservationModel.synthetic(EYE, foveal_std=0.002, peripheral_std=0.006)
+    beliefs = [_belief(2, (0.4, -0.15), 0.012), _belief(5, (0.43, -0.1), 0.001), _belief(6, (0.3, 0.4), 0.001)]
+    problem = _problem(q, sharp_periphery, [gv.ArmOutlook("right", TO_GRASP, 2)], beliefs, search=SEARCH[:0],
+                       staleness=(), n_observations=200)
+    assert problem.sees(2).tolist() == [True, True, False]
+    (gain,) = arm_gains(problem, observed_values)
+    assert gain.values[1] > gain.current + 0.05
+    assert gain.values[2] == gain.current
+    assert gain.values[0] > gain.values[1]
+
+
+# --- full information (Sprague & Ballard) --------------------------------------------
+
+def test_full_information_makes_the_fixated_entity_certain_and_ignores_the_periphery(q, model):
+    beliefs = [_belief(2, (0.4, -0.15), 0.02), _belief(5, (0.43, -0.1), 0.001)]
+    problem = _problem(q, model, [gv.ArmOutlook("right", TO_GRASP, 2)], beliefs)
+    (gain,) = arm_gains(problem, fully_informed_values)
+    certain = gv.best_value(q, TO_GRASP, 1.0)
+    assert gain.values[0] == pytest.approx(certain) and gain.best == 0
+    np.testing.assert_array_equal(gain.values[1:], gain.current)  # entity 5 and search points see 2, yet nothing
+    choice = FullInformationStrategy().decide(problem)
+    assert choice.entity_id == 2 and choice.values["right_gain"] == pytest.approx(certain - gain.current)
+
+
+# --- reward_uncertainty -----------------------------------------------------------------
+
+def test_reward_uncertainty_takes_the_largest_value_not_the_largest_gain(q, model):
+    beliefs = [_belief(0, (0.35, -0.3), 0.0056, kind="container"), _belief(3, (0.45, 0.15), 0.015)]
+    arms = [gv.ArmOutlook("right", TO_RELEASE, 0), gv.ArmOutlook("left", TO_GRASP, 3)]
+    reward = RewardStrategy().decide(_problem(q, model, arms, beliefs, seed=1))
+    ru = RewardUncertaintyStrategy().decide(_problem(q, model, arms, beliefs, seed=1))
+    assert reward.values["left_gain"] > reward.values["right_gain"] and reward.entity_id == 3
+    assert max(ru.values["right_values"]) > max(ru.values["left_values"]) and ru.entity_id == 0
+    assert ru.values["arm"] == "right"
+
+
+# --- search -------------------------------------------------------------------------------
+
+def test_an_arm_that_needs_search_looks_at_its_side(q, model):
+    arms = [gv.ArmOutlook("right", IDLE, needs_search=True), gv.ArmOutlook("left", TO_GRASP, 3)]
+    beliefs = [_belief(3, (0.4, 0.2), 0.001)]
+    problem = _problem(q, model, arms, beliefs, staleness=(30.0, 30.0, 300.0))
+    assert problem.coverage["right"].tolist() == [True, True, False]
+    choice = RewardStrategy().decide(problem)
+    assert choice.entity_id == -1 and choice.values["arm"] == "right" and choice.values["fallback"] == 0.0
+    assert choice.values["candidate"] in (1, 2)  # a search point covering the right side
+    gain = choice.values["right_gain"]
+    staler = RewardStrategy().decide(_problem(q, model, arms, beliefs, staleness=(60.0, 60.0, 300.0)))
+    assert staler.values["right_gain"] > gain > 0.0
+
+
+# --- baselines ---------------------------------------------------------------------------
+
+def test_round_robin_cycles_through_entities_in_id_order_then_search_points(q, model):
+    beliefs = [_belief(7, (0.5, 0.1), 0.01), _belief(2, (0.4, -0.2), 0.01), _belief(5, (0.35, 0.2), 0.01)]
+    arms = [gv.ArmOutlook("right", IDLE)]
+    chosen = [RoundRobinStrategy().decide(_problem(q, model, arms, beliefs, search=SEARCH[:2], staleness=(0, 0),
+                                                   decision_count=k)) for k in range(7)]
+    assert [c.entity_id for c in chosen] == [2, 5, 7, -1, -1, 2, 5]
+    np.testing.assert_array_equal(chosen[3].point, SEARCH[0])
+    np.testing.assert_array_equal(chosen[4].point, SEARCH[1])
+    np.testing.assert_allclose(chosen[0].point, beliefs[1].position3)
+
+
+def test_random_is_uniform_over_the_candidates(q, model):
+    beliefs = [_belief(2, (0.4, -0.2), 0.01), _belief(5, (0.35, 0.2), 0.01)]
+    problem = _problem(q, model, [gv.ArmOutlook("right", IDLE)], beliefs, seed=12)
+    strategy = RandomStrategy()
+    counts = np.bincount([strategy.decide(problem).values["candidate"] for _ in range(5000)], minlength=5)
+    assert counts.size == 5
+    assert stats.chisquare(counts).pvalue > 1e-3
+
+
+# --- uncertainty -------------------------------------------------------------------------
+
+def test_uncertainty_picks_the_most_uncertain_entity(q, model):
+    beliefs = [_belief(1, (0.35, -0.3), 0.003), _belief(2, (0.45, 0.0), 0.025), _belief(3, (0.35, 0.3), 0.008)]
+    problem = _problem(q, model, [gv.ArmOutlook("right", IDLE)], beliefs)
+    assert UncertaintyStrategy().decide(problem).entity_id == 2
+
+
+def test_uncertainty_values_search_points_by_new_entity_probability(q, model):
+    problem = _problem(q, model, [gv.ArmOutlook("right", IDLE)], [], staleness=(0.0, 60.0, 120.0))
+    reductions = uncertainty_reductions(problem)
+    p_new = gv.new_entity_probability(problem.search_staleness, problem.new_entity_rate)
+    expected = sum(np.where(problem.coverage[side], p_new * spawn_spread(REGIONS[side]), 0.0) for side in REGIONS)
+    np.testing.assert_allclose(reductions, expected)
+    assert reductions[0] == 0.0 and reductions[2] > reductions[1] > 0.0
+    assert UncertaintyStrategy().decide(problem).values["candidate"] == 2
+
+
+# --- every strategy ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(STRATEGIES))
+def test_every_strategy_answers_a_gaze_choice_with_a_plain_log(q, model, name):
+    beliefs = [_belief(0, (0.35, -0.3), 0.01, kind="container"), _belief(2, (0.45, -0.1), 0.015)]
+    arms = [gv.ArmOutlook("right", TO_GRASP, 2), gv.ArmOutlook("left", IDLE, needs_search=True)]
+    problem = _problem(q, model, arms, beliefs, staleness=(5.0, 10.0, np.inf))
+    choice = STRATEGIES[name]().decide(problem)
+    assert isinstance(choice, GazeChoice) and choice.point.shape == (3,)
+    candidate = choice.values["candidate"]
+    np.testing.assert_array_equal(choice.point, problem.candidates[candidate])
+    assert choice.entity_id == problem.candidate_ids[candidate]
+    json.dumps(choice.values, allow_nan=False)
+
+
+def test_problem_checks_its_inputs(q, model):
+    beliefs = [_belief(5, (0.4, 0.2), 0.01), _belief(2, (0.4, -0.2), 0.01)]
+    problem = _problem(q, model, [gv.ArmOutlook("right", TO_GRASP, 2)], beliefs)
+    assert problem.entity_ids.tolist() == [2, 5]
+    with pytest.raises(ValueError):
+        _problem(q, model, [gv.ArmOutlook("right", IDLE)], beliefs, staleness=(0.0,))
+    with pytest.raises(ValueError):
+        RewardStrategy().decide(_problem(q, model, [gv.ArmOutlook("right", TO_GRASP, 9)], beliefs))
+    with pytest.raises(ValueError):
+        RandomStrategy().decide(_problem(q, model, [gv.ArmOutlook("right", IDLE)], [], search=SEARCH[:0],
+                                         staleness=()))
