@@ -38,7 +38,7 @@ from gazedrake.perception.triangulation import NoiseModel
 from gazedrake.perception.triangulator import Triangulator, plane_heights
 from gazedrake.perception.visual_memory_system import (MemorySettings,
                                                        VisualMemorySystem)
-from gazedrake.replay import GazeMarker
+from gazedrake.replay import BeliefMarker, GazeMarker
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.scenario import RepositoryPath, Scenario
 from gazedrake.trial_log import TrialLog
@@ -306,14 +306,14 @@ def MakeGazeStation(scenario: Scenario, *, meshcat=None) -> GazeStation:
     arbiter = _add_arbiter(builder, scenario, scene, beliefs, arms, gaze,
                            log)
     if meshcat is not None:
-        _add_visualization(builder, scenario, scene, gaze, meshcat)
+        _add_visualization(builder, scenario, scene, gaze, beliefs, meshcat)
     diagram = builder.Build()
     diagram.set_name("gaze_station")
     return GazeStation(diagram, scene, log, world, arms, gaze, detector,
                        arbiter)
 
 
-def _add_visualization(builder, scenario, scene, gaze, meshcat):
+def _add_visualization(builder, scenario, scene, gaze, beliefs, meshcat):
     period = 1.0 / scenario.replay.frames_per_second
     meshcat.SetCameraPose(camera_in_world=[-0.45, -0.75, 0.75],
                           target_in_world=[0.25, 0.0, 0.05])
@@ -330,3 +330,7 @@ def _add_visualization(builder, scenario, scene, gaze, meshcat):
                     marker.GetInputPort("gaze_state"))
     builder.Connect(gaze.GetOutputPort("head_positions"),
                     marker.GetInputPort("head_positions"))
+    belief_marker = builder.AddNamedSystem("belief_marker", BeliefMarker(
+        meshcat=meshcat, entities=scene.entities,
+        table_height=scene.table_height, publish_period=period))
+    builder.Connect(beliefs, belief_marker.GetInputPort("beliefs"))

@@ -1,10 +1,13 @@
-"""What the Meshcat replay shows beyond the scene: where the robot looks.
+"""What the Meshcat replay shows beyond the scene: where the robot looks
+and what it believes.
 
 ``GazeMarker`` draws the current fixation point (a yellow ball) and the
-right eye's line of sight (a thin ray from the eye to the fixation point),
-and animates both in the recording. Meshcat records transforms and
-properties, not new objects, so both are created once up front and then
-only moved.
+right eye's line of sight (a thin ray from the eye to the fixation point).
+``BeliefMarker`` draws each remembered entity's particle cloud as its
+2-sigma ellipse on the table (green for objects, blue for containers),
+hidden while the entity is unknown or held. Meshcat records transforms and
+properties, not new objects, so every marker is created once up front and
+then only moved, scaled or hidden.
 """
 
 import numpy as np
@@ -14,6 +17,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.control.gaze_controller import GazeState
+from gazedrake.perception.beliefs import BeliefSet
 from gazedrake.robot import gaze_geometry
 
 FIXATION_PATH = "/gaze/fixation"
@@ -65,3 +69,66 @@ class GazeMarker(LeafSystem):
         self._meshcat.SetTransform(RAY_PATH, _ray_pose(start, end), time)
         self._meshcat.SetProperty(RAY_PATH, "scale", [1.0, 1.0, distance],
                                   time)
+
+
+BELIEF_PATH = "/beliefs"
+BELIEF_COLORS = {"object": Rgba(0.1, 0.8, 0.2, 0.45),
+                 "container": Rgba(0.2, 0.5, 1.0, 0.45)}
+
+
+def ellipse_pose(mean, covariance, height):
+    """Pose and per-axis scale of a unit disc that draws the 2-sigma
+    ellipse of a 2-D Gaussian at ``height``."""
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)
+    radii = 2.0 * np.sqrt(np.maximum(eigenvalues, (0.5e-3) ** 2))
+    angle = np.arctan2(eigenvectors[1, 0], eigenvectors[0, 0])
+    pose = RigidTransform(RotationMatrix.MakeZRotation(angle),
+                          [mean[0], mean[1], height])
+    return pose, [radii[0], radii[1], 1.0]
+
+
+class BeliefMarker(LeafSystem):
+    """Publishes every entity's belief ellipse to Meshcat.
+
+    .. pydrake_system::
+
+        name: BeliefMarker
+        input_ports:
+        - beliefs
+    """
+
+    def __init__(self, *, meshcat, entities, table_height, publish_period):
+        super().__init__()
+        self._meshcat = meshcat
+        self._height = table_height + 0.003
+        self._paths = {e.entity_id: f"{BELIEF_PATH}/{e.entity_id}"
+                       for e in entities}
+        for entity in entities:
+            path = self._paths[entity.entity_id]
+            meshcat.SetObject(path, Cylinder(1.0, 0.002),
+                              BELIEF_COLORS[entity.kind])
+            meshcat.SetProperty(path, "visible", False)
+        self._shown = {}
+        """Entity id -> the belief version last drawn (None: hidden), so
+        that only changes enter the recording."""
+        self._beliefs = self.DeclareAbstractInputPort("beliefs",
+                                                      Value(BeliefSet()))
+        self.DeclarePeriodicPublishEvent(publish_period, 0.0, self._Publish)
+
+    def _Publish(self, context):
+        time = context.get_time()
+        beliefs = self._beliefs.Eval(context)
+        drawn = {b.entity_id: b for b in beliefs.entities if not b.held}
+        for entity_id, path in self._paths.items():
+            belief = drawn.get(entity_id)
+            key = None if belief is None else (beliefs.version, entity_id)
+            if self._shown.get(entity_id) == key:
+                continue
+            self._shown[entity_id] = key
+            self._meshcat.SetProperty(path, "visible", belief is not None,
+                                      time)
+            if belief is not None:
+                pose, scale = ellipse_pose(belief.mean, belief.covariance,
+                                           self._height)
+                self._meshcat.SetTransform(path, pose, time)
+                self._meshcat.SetProperty(path, "scale", scale, time)

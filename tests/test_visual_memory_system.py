@@ -1,0 +1,134 @@
+"""VisualMemorySystem as a device under test: fixations, grasps, releases
+and the unseen-diffusion, driven through its input ports."""
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from gazedrake.decision.smdp import ArmPosition, HandStatus
+from gazedrake.immutable import frozen_array
+from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.triangulator import EntityEstimate, ObservationSet
+from gazedrake.perception.visual_memory_system import (MemorySettings,
+                                                       VisualMemorySystem)
+from gazedrake.trial_log import TrialLog
+
+EYE = np.array([0.063, -0.034, 0.341])
+OBJECT, CONTAINER = 5, 0
+
+
+@dc.dataclass(frozen=True)
+class FakeArm:
+    hand_status: HandStatus = HandStatus.EMPTY
+    arm_position: ArmPosition = ArmPosition.ON_TABLE
+    held_id: int = -1
+
+
+def _observations(fixation_id, time, xy, entity=OBJECT):
+    return ObservationSet(
+        fixation_id, time, frozen_array([*xy, 0.02]), frozen_array(EYE),
+        (EntityEstimate(entity, frozen_array(xy), 0.02),))
+
+
+class MemoryHarness:
+    def __init__(self):
+        self.memory = VisualMemorySystem(settings=MemorySettings(
+            seed=0, model=ObservationModel.synthetic(EYE), n_particles=300,
+            diffusion_std=0.01, unseen_interval=3.0,
+            kinds={OBJECT: "object", CONTAINER: "container"}),
+            event_period=0.01, log=TrialLog())
+        self.context = self.memory.CreateDefaultContext()
+        self.set_arm("right", FakeArm(), [0.2, -0.1, 0.1])
+        self.set_arm("left", FakeArm(), [0.2, 0.1, 0.1])
+        self.observe(_observations(0, 0.0, [0.25, -0.1]))
+        self.simulator = Simulator(self.memory, self.context)
+
+    def set_arm(self, side, status, palm):
+        self.memory.GetInputPort(f"{side}_arm_status").FixValue(
+            self.context, status)
+        self.memory.GetInputPort(f"{side}_palm_position").FixValue(
+            self.context, np.asarray(palm, float))
+
+    def observe(self, observations):
+        self.memory.GetInputPort("observations").FixValue(self.context,
+                                                          observations)
+
+    def step_to(self, time):
+        self.simulator.AdvanceTo(time)
+        return self.memory.GetOutputPort("beliefs").Eval(self.context)
+
+
+def test_memory_starts_empty_and_learns_from_a_fixation():
+    harness = MemoryHarness()
+    assert harness.step_to(0.05).entities == ()
+    harness.observe(_observations(1, 0.05, [0.25, -0.1]))
+    beliefs = harness.step_to(0.1)
+    assert beliefs.fixation_id == 1
+    belief = beliefs.get(OBJECT)
+    assert np.linalg.norm(belief.mean - [0.25, -0.1]) < 0.005
+
+
+def test_repeated_foveal_fixations_shrink_the_belief():
+    harness = MemoryHarness()
+    rng = np.random.default_rng(0)
+    truth = np.array([0.25, -0.1])
+    for k in range(1, 9):
+        harness.observe(_observations(k, 0.1 * k,
+                                      truth + rng.normal(0, 0.003, 2)))
+        beliefs = harness.step_to(0.1 * k + 0.05)
+    belief = beliefs.get(OBJECT)
+    assert np.sqrt(np.max(np.linalg.eigvalsh(belief.covariance))) < 0.003
+    assert np.linalg.norm(belief.mean - truth) < 0.003
+
+
+def test_unseen_for_three_seconds_diffuses():
+    harness = MemoryHarness()
+    harness.observe(_observations(1, 0.0, [0.25, -0.1]))
+    before = harness.step_to(2.9).get(OBJECT)
+    after = harness.step_to(3.1).get(OBJECT)
+    growth = np.trace(after.covariance) - np.trace(before.covariance)
+    assert growth == pytest.approx(2 * 0.01**2, rel=0.25)
+
+
+def test_grasp_pins_to_the_palm_and_placement_forgets():
+    harness = MemoryHarness()
+    harness.observe(_observations(1, 0.0, [0.25, -0.1]))
+    harness.step_to(0.05)
+    palm = [0.251, -0.099, 0.05]
+    harness.set_arm("right", FakeArm(HandStatus.GRASPING,
+                                     ArmPosition.ON_OBJECT, OBJECT), palm)
+    held = harness.step_to(0.1).get(OBJECT)
+    assert held.held
+    np.testing.assert_allclose(held.mean, palm[:2])
+    harness.set_arm("right", FakeArm(HandStatus.EMPTY,
+                                     ArmPosition.ON_CONTAINER), palm)
+    assert harness.step_to(0.2).get(OBJECT) is None
+    harness.observe(_observations(2, 0.2, [0.24, -0.24]))
+    assert harness.step_to(0.3).get(OBJECT) is None
+
+
+def test_release_on_the_table_leaves_it_where_the_palm_was():
+    harness = MemoryHarness()
+    harness.observe(_observations(1, 0.0, [0.25, -0.1]))
+    harness.step_to(0.05)
+    harness.set_arm("left", FakeArm(HandStatus.GRASPING,
+                                    ArmPosition.ON_OBJECT, OBJECT),
+                    [0.25, -0.1, 0.05])
+    harness.step_to(0.1)
+    drop = [0.22, -0.05, 0.08]
+    harness.set_arm("left", FakeArm(HandStatus.EMPTY, ArmPosition.ON_TABLE),
+                    drop)
+    belief = harness.step_to(0.2).get(OBJECT)
+    assert not belief.held
+    np.testing.assert_allclose(belief.mean, drop[:2])
+
+
+def test_same_inputs_give_the_same_beliefs():
+    runs = []
+    for _ in range(2):
+        harness = MemoryHarness()
+        harness.observe(_observations(1, 0.0, [0.25, -0.1]))
+        runs.append(harness.step_to(3.5).get(OBJECT).particles.copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
