@@ -2,7 +2,8 @@
 
 Usage:
     python scripts/simulate.py [--scenario FILE] [--duration S] [--seed N]
-                               [--output DIR] [--meshcat] [--set YAML]
+                               [--strategy NAME] [--output DIR] [--meshcat]
+                               [--set YAML] [--no-replay]
 
 Writes into the output folder: replay.html (a self-contained Meshcat replay
 of the robot, objects, containers and gaze), trial_log.json (every event)
@@ -16,8 +17,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from gazedrake.scenario import (DEFAULT_SCENARIO_FILE, LoadScenario,
-                                ScenarioError, ScenarioToYaml)
+from gazedrake.scenario import (DEFAULT_SCENARIO_FILE, STRATEGY_NAMES,
+                                LoadScenario, ScenarioError, ScenarioToYaml)
 from gazedrake.trial import RunTrial, WriteDiagramSvg
 
 
@@ -29,6 +30,9 @@ def _arguments(argv):
     parser.add_argument("--duration", type=float,
                         help="simulated seconds (default: the scenario's)")
     parser.add_argument("--seed", type=int, help="random seed")
+    parser.add_argument("--strategy", choices=STRATEGY_NAMES,
+                        help="gaze strategy (default: the scenario's, "
+                        "reward)")
     parser.add_argument("--output", type=Path, default=Path("out/trial"),
                         help="output folder (default: out/trial)")
     parser.add_argument("--set", dest="overrides", default=None,
@@ -45,6 +49,8 @@ def _scenario(args):
     scenario = LoadScenario(filename=args.scenario, data=args.overrides)
     if args.seed is not None:
         scenario.random_seed = args.seed
+    if args.strategy is not None:
+        scenario.arbiter.strategy = args.strategy
     if args.duration is not None:
         if args.duration < 0:
             raise ScenarioError(f"--duration must be non-negative, got "
@@ -53,8 +59,11 @@ def _scenario(args):
     return scenario
 
 
-def _print_summary(summary, wall_time):
+def _print_summary(scenario, summary, wall_time):
     ratio = summary["duration"] / wall_time if wall_time > 0 else 0.0
+    print(f"strategy:        {scenario.arbiter.strategy} (perception "
+          f"{scenario.perception.mode}, policy {scenario.policy.name}, "
+          f"sensitivity {scenario.task.grasp_sensitivity * 100:g} cm)")
     print(f"objects placed:  {summary['objects_placed']} "
           f"(spawned {summary['objects_spawned']}, dropped "
           f"{summary['objects_dropped']})")
@@ -86,7 +95,7 @@ def main(argv=None):
                       progress=lambda t: bar.update(t - bar.n))
     wall_time = time.perf_counter() - start
     bar.close()
-    _print_summary(result.summary, wall_time)
+    _print_summary(scenario, result.summary, wall_time)
     log_path = args.output / "trial_log.json"
     result.station.log.write(log_path, {
         **result.summary, "scenario": ScenarioToYaml(scenario)})
