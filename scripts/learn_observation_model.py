@@ -50,7 +50,7 @@ from gazedrake.perception.rig import RenderRig
 from gazedrake.perception.triangulation import (
     NoiseModel, estimate_fixation, intrinsics_from_camera_config)
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
-from gazedrake.perception.triangulator import NOISE_STREAM
+from gazedrake.random_streams import stream_rng
 from gazedrake.scenario import LoadScenario, Scenario, ScenarioToYaml
 from gazedrake.world.scene import table_bounds
 from gazedrake.world.scene_models import OBJECT_RADIUS
@@ -209,7 +209,7 @@ class SweepRenderer:
     Image i uses fixation cell ``order[i % M]`` of a permutation seeded
     with ``seed``, its own generator ``default_rng([seed, i])`` for the
     layout and, as the Triangulator does for fixation i,
-    ``default_rng([seed, NOISE_STREAM, i])`` for the noise. So an image
+    ``stream_rng(seed, "observation", i)`` for the noise. So an image
     depends on (seed, i) alone, whichever process renders it, and a shorter
     run is a random subset of the same sweep.
     """
@@ -246,7 +246,7 @@ class SweepRenderer:
         result = estimate_fixation(
             seen, q_head, intrinsics=self.intrinsics, heights=self.heights,
             noise=self.noise,
-            rng=np.random.default_rng([self.seed, NOISE_STREAM, i]))
+            rng=stream_rng(self.seed, "observation", i))
         border = {d.entity_id: d.touches_border for d in seen}
         slots = [ids.index(e) for e in result.entity_ids]
         return (np.tile(fixation, (len(slots), 1)), truths[slots],

@@ -9,14 +9,11 @@ from pydrake.systems.framework import LeafSystem
 
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.perception.detector import DetectionSet
+from gazedrake.random_streams import stream_rng
 from gazedrake.perception.triangulation import (NoiseModel,
                                                 estimate_fixation,
                                                 intrinsics_from_camera_config)
 from gazedrake.world.scene_models import CONTAINER_SIZE
-
-NOISE_STREAM = 4
-"""Middle word of the noise generator's seed ``[seed, 4, fixation_id]``,
-keeping this stream apart from the trial's other random streams."""
 
 
 class EntityEstimate(NamedTuple):
@@ -80,9 +77,9 @@ class Triangulator(LeafSystem):
 
     ``detections``: the Detector's ``DetectionSet`` (fixation, the true head
     angles at image time, the blobs). ``observations``: an
-    ``ObservationSet``. The noise of fixation k comes from
-    ``numpy.random.default_rng([seed, 4, k])``, so an output is a pure
-    function of its input and the seed.
+    ``ObservationSet``. The noise of fixation k comes from the
+    "observation" stream's k-th generator, so an output is a pure function
+    of its input and the seed.
     """
 
     def __init__(self, *, camera_config, heights, noise: NoiseModel, seed):
@@ -99,17 +96,25 @@ class Triangulator(LeafSystem):
             "observations", lambda: Value(ObservationSet()),
             self._CalcObservations,
             prerequisites_of_calc={self._detections.ticket()})
+        self._memo = (None, ObservationSet())
+        """The last detections and their observations: Drake recomputes
+        this output after every tick; the answer changes only with a new
+        fixation's detections (the same input gives the same draws)."""
 
     def _CalcObservations(self, context, output):
         seen = self._detections.Eval(context)
-        rng = np.random.default_rng([self._seed, NOISE_STREAM,
-                                     seen.fixation_id])
+        if seen is not self._memo[0]:
+            self._memo = (seen, self._observations_of(seen))
+        output.set_value(self._memo[1])
+
+    def _observations_of(self, seen: DetectionSet) -> ObservationSet:
+        rng = stream_rng(self._seed, "observation", seen.fixation_id)
         result = estimate_fixation(
             seen.detections, seen.head_positions, intrinsics=self._intrinsics,
             heights=self._heights, noise=self._noise, rng=rng)
         estimates = tuple(
             EntityEstimate(int(i), frozen_array(p[:2]), float(p[2]))
             for i, p in zip(result.entity_ids, result.estimates))
-        output.set_value(ObservationSet(
+        return ObservationSet(
             seen.fixation_id, seen.time, seen.point,
-            frozen_array(result.believed_camera_pose[:3, 3]), estimates))
+            frozen_array(result.believed_camera_pose[:3, 3]), estimates)
