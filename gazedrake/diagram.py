@@ -192,7 +192,9 @@ def _add_beliefs(builder, scenario, scene, detector, world, arms, log):
     triangulator = builder.AddNamedSystem("triangulator", Triangulator(
         camera_config=scenario.camera, heights=plane_heights(scene),
         noise=NoiseModel(observation_noise=perception.observation_noise),
-        seed=scenario.random_seed))
+        seed=scenario.random_seed,
+        object_ids=[e.entity_id for e in scene.objects],
+        min_visible_fraction=perception.min_visible_fraction))
     builder.Connect(detector.GetOutputPort("detections"),
                     triangulator.GetInputPort("detections"))
     memory = builder.AddNamedSystem("visual_memory", VisualMemorySystem(

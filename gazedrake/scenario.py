@@ -165,6 +165,11 @@ class PerceptionConfig:
     """Scales every triangulation noise source together: 0 = noiseless
     geometry, 1 = the default noise (``perception.triangulation``)."""
 
+    min_visible_fraction: float = 0.5
+    """An object blob with less than this fraction of the pixels a whole
+    object would have is not used: an arm hides part of it (or the image
+    border cuts it) and its centroid is biased (up to 2 cm measured)."""
+
     n_particles: int = 500
     """Particles per entity."""
 
@@ -298,6 +303,8 @@ def ValidateScenario(scenario: Scenario) -> Scenario:
     _check_positive("perception.observation_noise",
                     perception.observation_noise, True)
     _check_positive("perception.n_particles", perception.n_particles)
+    _check_positive("perception.min_visible_fraction",
+                    perception.min_visible_fraction, True)
     _check_positive("perception.diffusion_std", perception.diffusion_std,
                     True)
     _check_positive("perception.unseen_interval", perception.unseen_interval)

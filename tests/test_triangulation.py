@@ -211,3 +211,16 @@ def test_triangulator_noise_is_deterministic_per_fixation(rig, intrinsics):
     np.testing.assert_array_equal(xy[0], xy[1])
     assert not np.array_equal(xy[0], xy[2])
     assert not np.array_equal(xy[0], xy[3])
+
+
+def test_visible_fraction_of_a_whole_and_a_half_hidden_sphere():
+    from gazedrake.perception.triangulation import (Intrinsics,
+                                                    visible_fraction)
+    intrinsics = Intrinsics(257.34, 257.34, 159.0, 119.0)
+    camera = np.zeros(3)
+    estimate = np.array([0.0, 0.0, 0.4])
+    whole = np.pi * (257.34 * 0.02 / 0.4) ** 2
+    assert visible_fraction(whole, estimate, camera, intrinsics, 0.02) == \
+        pytest.approx(1.0)
+    assert visible_fraction(whole / 2, estimate, camera, intrinsics,
+                            0.02) == pytest.approx(0.5)

@@ -66,7 +66,8 @@ class Detector(LeafSystem):
         detections = detect_entities(labels, self._labels)
         self._log.record(time, "fixation", fixation=gaze.fixation_id,
                          point=gaze.point,
-                         seen=[d.entity_id for d in detections])
+                         seen=[d.entity_id for d in detections],
+                         pixels=[d.pixel_count for d in detections])
         state.get_mutable_abstract_state(self._index).set_value(DetectionSet(
             gaze.fixation_id, time, gaze.point,
             frozen_array(self._head.Eval(context)), detections))

@@ -181,3 +181,13 @@ def estimate_fixation(detections, q_head, *, intrinsics: Intrinsics,
                          intrinsics, z).reshape(-1, 3)
     hit = np.isfinite(points[:, 0])
     return FixationEstimate(pose, ids[hit], points[hit])
+
+
+def visible_fraction(pixel_count, estimate, camera_position, intrinsics,
+                     radius) -> float:
+    """A sphere's blob size against the size a whole sphere of ``radius``
+    at the estimate's distance would have (pi (f r / d)^2 pixels): well
+    under one when an arm hides part of it or the border cuts it."""
+    distance = np.linalg.norm(np.asarray(estimate) - camera_position)
+    expected = np.pi * (intrinsics.fy * radius / distance) ** 2
+    return float(pixel_count / expected)

@@ -12,8 +12,9 @@ from gazedrake.perception.detector import DetectionSet
 from gazedrake.random_streams import stream_rng
 from gazedrake.perception.triangulation import (NoiseModel,
                                                 estimate_fixation,
-                                                intrinsics_from_camera_config)
-from gazedrake.world.scene_models import CONTAINER_SIZE
+                                                intrinsics_from_camera_config,
+                                                visible_fraction)
+from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 
 
 class EntityEstimate(NamedTuple):
@@ -82,10 +83,17 @@ class Triangulator(LeafSystem):
     of its input and the seed.
     """
 
-    def __init__(self, *, camera_config, heights, noise: NoiseModel, seed):
+    def __init__(self, *, camera_config, heights, noise: NoiseModel, seed,
+                 object_ids=(), min_visible_fraction=0.0):
         """``heights`` maps every entity id the Detector can report to its
-        plane height (see ``plane_heights``)."""
+        plane height (see ``plane_heights``). An object (``object_ids``)
+        whose blob has less than ``min_visible_fraction`` of the pixels a
+        whole object would have there is dropped: a hand or the image
+        border hides part of it, and the centroid of the part left is off
+        by up to the object's radius."""
         super().__init__()
+        self._object_ids = frozenset(object_ids)
+        self._min_visible = min_visible_fraction
         self._intrinsics = intrinsics_from_camera_config(camera_config)
         self._heights = dict(heights)
         self._noise = noise
@@ -112,9 +120,14 @@ class Triangulator(LeafSystem):
         result = estimate_fixation(
             seen.detections, seen.head_positions, intrinsics=self._intrinsics,
             heights=self._heights, noise=self._noise, rng=rng)
+        pixels = {d.entity_id: d.pixel_count for d in seen.detections}
+        camera = result.believed_camera_pose[:3, 3]
         estimates = tuple(
             EntityEstimate(int(i), frozen_array(p[:2]), float(p[2]))
-            for i, p in zip(result.entity_ids, result.estimates))
+            for i, p in zip(result.entity_ids, result.estimates)
+            if i not in self._object_ids or visible_fraction(
+                pixels[i], p, camera, self._intrinsics,
+                OBJECT_RADIUS) >= self._min_visible)
         return ObservationSet(
             seen.fixation_id, seen.time, seen.point,
             frozen_array(result.believed_camera_pose[:3, 3]), estimates)

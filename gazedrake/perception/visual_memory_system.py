@@ -131,6 +131,9 @@ class VisualMemorySystem(LeafSystem):
             if e.entity_id not in current.retired
             and np.all(np.isfinite(e.estimate_xy))]
         memory.observe(observations.time, observations.point, detections)
+        self._log.record(observations.time, "observation",
+                         fixation=observations.fixation_id,
+                         estimates={int(d[0]): d[2] for d in detections})
         return self._snapshot(current, memory, observations.fixation_id)
 
     def _follow_hand(self, context, current, arm, time):
