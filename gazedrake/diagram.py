@@ -85,7 +85,7 @@ def _arm_settings(scenario: Scenario, scene: Scene) -> ArmSettings:
         grasp_sensitivity=scenario.task.grasp_sensitivity,
         retarget_distance=arms.retarget_distance,
         geometry=execution.OptionGeometry(
-            table_height=scene.table_height, hover_height=arms.hover_height,
+            table_height=scene.table_height, hover_offset_right=tuple(arms.hover_offset),
             grasp_height=arms.grasp_height,
             release_height=arms.release_height,
             rest_xy_right=tuple(scenario.workspace.rest_xy)))

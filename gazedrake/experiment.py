@@ -28,6 +28,7 @@ import os
 import tempfile
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -318,7 +319,7 @@ def _drop_failed(path: Path):
 
 def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
                progress: bool = True, csv_path=None, log_dir=None,
-               retry_failed: bool = False, max_tasks_per_child: int = 10,
+               retry_failed: bool = False, tasks_per_worker: int = 20,
                ) -> list[dict]:
     """Runs ``specs`` in ``workers`` spawned processes and returns one row
     per spec, in the order of ``specs``.
@@ -331,6 +332,11 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
     that raises gives an error row; a worker process that dies is retried
     once and then recorded as an error. ``log_dir``, if given, receives
     each trial's event log as ``<spec_id>.json.gz``.
+
+    A pool runs at most ``workers * tasks_per_worker`` trials and is then
+    replaced by a fresh one, so that no worker builds too many diagrams
+    (Python systems leak a little). ``max_tasks_per_child`` would do this,
+    but it deadlocks on CPython 3.11-3.13 (python/cpython#115634).
     """
     from tqdm import tqdm
 
@@ -352,10 +358,14 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
     bar = tqdm(total=len(todo), unit="trial", disable=not progress,
                dynamic_ncols=True)
     crashes = {}
+    chunk = max(1, int(workers)) * max(1, int(tasks_per_worker))
     try:
         while todo:
-            _run_pool(todo, base_scenario_yaml, workers, log_dir,
-                      max_tasks_per_child, results, sink, bar, crashes)
+            batch = dict(list(todo.items())[:chunk])
+            _run_pool(batch, base_scenario_yaml, workers, log_dir,
+                      results, sink, bar, crashes)
+            for key in [k for k in todo if k in results]:
+                del todo[key]
     finally:
         bar.close()
         if sink is not None:
@@ -373,15 +383,15 @@ def _run_marked(spec, base_yaml, log_dir, marker_dir):
     return row
 
 
-def _run_pool(todo, base_yaml, workers, log_dir, max_tasks, results, sink,
-              bar, crashes):
-    """Runs what ``todo`` holds until done or the pool breaks."""
+def _run_pool(todo, base_yaml, workers, log_dir, results, sink, bar,
+              crashes):
+    """Runs what ``todo`` holds (removing each finished spec) until done or
+    the pool breaks."""
     context = multiprocessing.get_context("spawn")
     with tempfile.TemporaryDirectory(prefix="gazedrake-running-") as markers, \
             _single_threaded_children(), cf.ProcessPoolExecutor(
                 max_workers=max(1, int(workers)), mp_context=context,
-                initializer=_worker_init,
-                max_tasks_per_child=max_tasks) as pool:
+                initializer=_worker_init) as pool:
         futures = {pool.submit(_run_marked, spec, base_yaml,
                                None if log_dir is None else str(log_dir),
                                markers): key for key, spec in todo.items()}
@@ -521,7 +531,9 @@ def welch_tests(rows, reference: str = "reward",
                 continue
             b = np.array([r[value] for r in others], float)
             if len(a) > 1 and len(b) > 1:
-                test = scipy_stats.ttest_ind(a, b, equal_var=False)
+                with warnings.catch_warnings():   # constant samples
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    test = scipy_stats.ttest_ind(a, b, equal_var=False)
                 t, p = float(test.statistic), float(test.pvalue)
             else:
                 t = p = float("nan")

@@ -14,7 +14,7 @@ import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.schema import Rotation, Transform
+from pydrake.common.schema import Transform
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load, yaml_load_typed
 from pydrake.systems.sensors import CameraConfig
@@ -72,8 +72,11 @@ class TaskConfig:
     initial_objects: int = 2
     """Objects on the table at time zero."""
 
-    max_objects: int = 24
-    """Size of the object pool: the most objects one trial can spawn."""
+    max_objects: int = 80
+    """Size of the object pool: the most objects one trial can spawn. Two
+    arms place at most about one object every 5 s together, so 80 covers a
+    300 s trial; a spawn the pool cannot serve is logged as
+    ``spawn_skipped`` and counted in the summary."""
 
     seconds_per_trial: float = 300.0
     """Length of one trial on the simulator clock (s)."""
@@ -97,8 +100,12 @@ class ArmConfig:
     the end of a move (m); about 0.5 cm mean radial error with the default
     as the iCub controllers have."""
 
-    hover_height: float = 0.06
-    """Palm height above an object's centre after moveToObject (m)."""
+    hover_offset: list[float] = dc.field(
+        default_factory=lambda: [0.0, -0.05, 0.06])
+    """Where moveToObject leaves the right palm, from the object's centre
+    (m; the left arm's is mirrored): 6 cm up and 5 cm to the outside, so
+    that the hand does not hide the object from the eye (directly above,
+    it hides up to 97% of it)."""
 
     grasp_height: float = 0.03
     """Palm height above an object's centre for graspObject (m)."""

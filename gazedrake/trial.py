@@ -33,6 +33,7 @@ def _summary(station: GazeStation, context, duration) -> dict:
         "objects_placed": int(world.placed_count),
         "objects_spawned": int(world.spawn_count),
         "objects_dropped": int(world.dropped_count),
+        "spawns_skipped": len(log.of_kind("spawn_skipped")),
         "options_run": {s: a.option_count for s, a in arms.items()},
         "options_failed": {s: a.failure_count for s, a in arms.items()},
         "fixations": len(log.of_kind("fixation")),

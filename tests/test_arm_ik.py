@@ -5,7 +5,7 @@ import pytest
 
 from gazedrake.robot.arm_ik import ArmInverseKinematics, PALM_NORMAL_SIGN
 from gazedrake.scenario import Scenario
-from gazedrake.world.scene import side_xy
+from gazedrake.world.scene import SIDE_SIGN, side_xy
 from gazedrake.world.scene_models import OBJECT_RADIUS
 
 
@@ -20,7 +20,8 @@ def _workspace_goals(scenario: Scenario, side):
     for x in np.linspace(*workspace.spawn_x, 5):
         for y in np.linspace(*workspace.spawn_y, 5):
             xy = side_xy([x, y], side)
-            goals += [[*xy, object_z + arms.hover_height],
+            hover = np.array(arms.hover_offset) * [1, SIDE_SIGN[side], 1]
+            goals += [[*xy, object_z] + hover,
                       [*xy, object_z + arms.grasp_height]]
     cx, cy = workspace.container_xy
     for dx in (-0.02, 0.0, 0.02):

@@ -71,7 +71,7 @@ def test_move_ends_on_time_with_its_outcome(harness):
     assert after.arm_position == expected
     assert after.hand_status == HandStatus.EMPTY
     palm = arm.GetOutputPort("palm_position").Eval(context)
-    goal = [0.25, -0.10, 0.02 + 0.06]
+    goal = [0.25, -0.15, 0.02 + 0.06]
     assert np.linalg.norm(palm - goal - after.reach_error) < 0.005
 
 
@@ -85,7 +85,7 @@ def test_a_moved_belief_retargets_the_move(harness):
     state = arm.controller_state(context)
     simulator.AdvanceTo(state.t_end + 0.02)
     palm = arm.GetOutputPort("palm_position").Eval(context)
-    goal = np.array([0.27, -0.06, 0.08]) + state.reach_error
+    goal = np.array([0.27, -0.11, 0.08]) + state.reach_error
     assert np.linalg.norm(palm - goal) < 0.005
 
 

@@ -35,13 +35,17 @@ def test_reach_error_has_the_configured_spread():
 
 def test_goals_sit_above_the_target():
     geometry = execution.OptionGeometry(
-        table_height=0.0, hover_height=0.06, grasp_height=0.03,
+        table_height=0.0, hover_offset_right=(0.0, -0.05, 0.06),
+        grasp_height=0.03,
         release_height=0.08, rest_xy_right=(0.22, -0.10))
     target = np.array([0.25, -0.1, 0.02])
     palm = np.array([0.2, -0.2, 0.1])
     hover = execution.palm_goal(Option.MOVE_TO_OBJECT, target, palm,
                                 "right", geometry)
-    np.testing.assert_allclose(hover, [0.25, -0.1, 0.08])
+    np.testing.assert_allclose(hover, [0.25, -0.15, 0.08])
+    left = execution.palm_goal(Option.MOVE_TO_OBJECT, target * [1, -1, 1],
+                               palm, "left", geometry)
+    np.testing.assert_allclose(left, [0.25, 0.15, 0.08])
     grasp = execution.palm_goal(Option.GRASP_OBJECT, target, palm, "right",
                                 geometry)
     np.testing.assert_allclose(grasp, [0.25, -0.1, 0.05])

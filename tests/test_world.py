@@ -147,3 +147,10 @@ def test_spawns_lie_in_the_spawn_regions():
     assert np.all((x >= 0.20) & (x <= 0.30))
     assert np.all((np.abs(y) >= 0.04) & (np.abs(y) <= 0.16))
     assert np.all(np.sign(y) == np.where(state.side == 0, -1, 1))
+
+
+def test_an_exhausted_pool_is_logged_not_silent():
+    harness = WorldHarness(initial_objects=6)
+    harness.step(60.1)
+    assert harness.state().spawn_count == 6
+    assert harness.log.count("spawn_skipped") == 1

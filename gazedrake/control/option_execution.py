@@ -13,7 +13,7 @@ import dataclasses as dc
 import numpy as np
 
 from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, Option
-from gazedrake.world.scene import side_xy
+from gazedrake.world.scene import SIDE_SIGN, side_xy
 
 OPTION_NAMES = {Option.MOVE_TO_OBJECT: "moveToObject",
                 Option.MOVE_TO_TABLE: "moveToTable",
@@ -33,7 +33,8 @@ class OptionGeometry:
     goal (from the Scenario's arms, workspace and table)."""
 
     table_height: float
-    hover_height: float
+    hover_offset_right: tuple
+    """Palm offset from the object after moveToObject, right side."""
     grasp_height: float
     release_height: float
     rest_xy_right: tuple
@@ -58,7 +59,9 @@ def palm_goal(option, target_position, palm_now, side,
     (``None`` for options without a target)."""
     release_z = geometry.table_height + geometry.release_height
     if option == Option.MOVE_TO_OBJECT:
-        return target_position + [0.0, 0.0, geometry.hover_height]
+        offset = np.array(geometry.hover_offset_right)
+        offset[1] *= SIDE_SIGN[side]
+        return target_position + offset
     if option == Option.GRASP_OBJECT:
         return target_position + [0.0, 0.0, geometry.grasp_height]
     if option == Option.MOVE_TO_CONTAINER:

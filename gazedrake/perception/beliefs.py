@@ -8,8 +8,6 @@ immutable: an observation makes a new snapshot with a higher ``version``.
 
 import dataclasses as dc
 
-import numpy as np
-
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.perception.particle_filter import EntityBelief
 
@@ -39,7 +37,3 @@ class BeliefSet(Immutable):
 
     def of_kind(self, kind: str) -> list[EntityBelief]:
         return [e for e in self.entities if e.kind == kind]
-
-    def positions(self) -> np.ndarray:
-        """(N, 3) belief means with heights, in ``entities`` order."""
-        return np.array([e.position3 for e in self.entities]).reshape(-1, 3)

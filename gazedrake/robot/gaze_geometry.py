@@ -14,10 +14,6 @@ import numpy as np
 
 from gazedrake.robot import icub_kinematics as ik
 
-HEAD_JOINTS = ("neck_pitch", "neck_roll", "neck_yaw", "eyes_tilt",
-               "right_eye_pan", "left_eye_pan")
-NECK = slice(0, 3)
-EYES = slice(3, 6)
 EYE_COST = 0.05
 """Weight of the eye angles against the pointing error (rad per rad)."""
 

@@ -70,10 +70,12 @@ class World(LeafSystem):
     def _spawn(self, world, time, reason):
         rng = stream_rng(self._rules.seed, "spawn", world.spawn_count)
         world, slot = task.spawn(world, self._rules, rng)
-        if slot >= 0:
-            self._log.record(time, "spawn", object=int(slot), reason=reason,
-                             side=SIDES[world.side[slot]],
-                             position=world.positions[slot])
+        if slot < 0:
+            self._log.record(time, "spawn_skipped", reason=reason)
+            return world
+        self._log.record(time, "spawn", object=int(slot), reason=reason,
+                         side=SIDES[world.side[slot]],
+                         position=world.positions[slot])
         return world
 
     def _Tick(self, context, state):
