@@ -138,10 +138,11 @@ def _colours(conditions):
             for i, c in enumerate(conditions)}
 
 
-def plot_paper(stats, tests, path: Path, title: str):
+def plot_paper(stats, tests, path: Path, title: str, ceiling=None):
     """Fig. 5 style: mean objects placed per condition, grouped by
     sensitivity, with 95% CI error bars; stars mark Welch p < 0.05 of
-    reward against that condition."""
+    reward against that condition; a dashed line marks ``ceiling`` (the
+    object pool, task.max_objects: no trial can place more)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -181,19 +182,23 @@ def plot_paper(stats, tests, path: Path, title: str):
             if pv is not None and np.isfinite(pv) and pv < 0.05:
                 ax.text(x, m + h + 0.15, "**" if pv < 0.01 else "*",
                         ha="center", va="bottom", fontsize=9)
+    if ceiling is not None:
+        ax.axhline(ceiling, color="0.3", linestyle="--", linewidth=1.0,
+                   label=f"object pool (task.max_objects = {ceiling})")
+        top = max(top, ceiling)
     ax.set_xticks(range(len(sensitivities)))
     ax.set_xticklabels([f"grasp sensitivity {s * 100:g} cm"
                         for s in sensitivities])
     ax.set_ylabel("objects correctly placed per trial\n(mean, 95% CI)")
-    ax.set_ylim(0, top * 1.12 + 0.5)
-    ax.set_title(title, fontsize=10)
+    ax.set_ylim(0, top * 1.08 + 0.5)
+    ax.set_title(f"{title}\n* / ** above a bar: reward differs from it "
+                 "(two-tailed Welch t-test, p < 0.05 / 0.01)", fontsize=9)
     ax.grid(axis="y", alpha=0.3)
     ax.set_axisbelow(True)
-    ax.legend(fontsize=8, loc="upper left", ncol=2, framealpha=0.9)
-    fig.text(0.99, 0.01, "* / ** : reward differs, Welch p < 0.05 / 0.01",
-             ha="right", va="bottom", fontsize=7, color="0.3")
+    ax.legend(fontsize=8, loc="upper center", ncol=4, framealpha=0.9,
+              bbox_to_anchor=(0.5, -0.09))
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    fig.savefig(path, dpi=150, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -274,7 +279,8 @@ def run_study(study, args, base_yaml, output: Path) -> str:
             figure = output / "objects_placed.png"
             plot_paper(stats, tests, figure,
                        f"Objects correctly placed ({trials} trials of "
-                       f"{args.duration:g} s per bar)")
+                       f"{args.duration:g} s per bar)",
+                       ceiling=LoadScenario(data=base_yaml).task.max_objects)
         else:
             figure = output / f"{study}_sweep.png"
             plot_sweep(stats, figure, SWEEP_FACTORS[study],

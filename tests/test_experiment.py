@@ -183,3 +183,24 @@ def test_retry_failed_runs_only_the_failed_specs(two_studies, monkeypatch,
     assert ran == [BAD]
     assert rows[-1]["status"] == "ok"
     assert [r["status"] for r in ex.read_rows(path)] == ["ok"] * 3
+
+
+def test_script_writes_results_summary_and_figure(tmp_path, capsys):
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parent.parent / "scripts" / \
+        "run_experiment.py"
+    module_spec = importlib.util.spec_from_file_location("run_experiment",
+                                                         path)
+    script = importlib.util.module_from_spec(module_spec)
+    module_spec.loader.exec_module(script)
+    assert script.main([
+        "--study", "decision_time", "--values", "zero", "--strategies",
+        "random", "round_robin", "--trials", "2", "--duration", "3",
+        "--workers", "1", "--output", str(tmp_path), "--no-progress",
+        "--no-logs"]) == 0
+    for name in ("results.csv", "summary.md", "decision_time_sweep.png",
+                 "base_scenario.yaml"):
+        assert (tmp_path / name).stat().st_size > 0, name
+    out = capsys.readouterr().out
+    assert "| decision_time | zero | 1 | round_robin |" in out
