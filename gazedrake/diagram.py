@@ -259,7 +259,6 @@ def _strategy(scenario, scene):
         fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
         sensitivity=scenario.task.grasp_sensitivity,
         n_observations=scenario.arbiter.n_imaginary_observations,
-        new_entity_rate=scenario.arbiter.new_entity_rate,
         fixation_cycle_time=scenario.gaze.neck_time,
         discount=learnt.config.gamma))
 
@@ -273,6 +272,8 @@ def _add_arbiter(builder, scenario, scene, beliefs, arms, gaze, log):
         search_points=search_points(scenario, scene),
         camera_fov_y_deg=camera.focal.y,
         camera_aspect=camera.width / camera.height,
+        initial_objects=scenario.task.initial_objects,
+        spawn_period=scenario.task.spawn_period,
         event_period=scenario.event_period, log=log))
     for side, arm in arms.items():
         builder.Connect(beliefs, arm.GetInputPort("beliefs"))

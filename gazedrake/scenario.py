@@ -155,10 +155,6 @@ class ArbiterConfig:
     n_imaginary_observations: int = 20
     """Imaginary observations per candidate fixation (eq. 8)."""
 
-    new_entity_rate: float = 1.0 / 120.0
-    """Expected new entities per second on one side, for the value of a
-    search fixation (one spawn a minute over two sides)."""
-
 
 @dc.dataclass
 class PerceptionConfig:
@@ -317,8 +313,7 @@ def ValidateScenario(scenario: Scenario) -> Scenario:
     _check_positive("perception.unseen_interval", perception.unseen_interval)
     _check_positive("arbiter.n_imaginary_observations",
                     scenario.arbiter.n_imaginary_observations)
-    _check_positive("arbiter.new_entity_rate",
-                    scenario.arbiter.new_entity_rate, True)
+
     _check_range("workspace.spawn_x", scenario.workspace.spawn_x)
     _check_range("workspace.spawn_y", scenario.workspace.spawn_y)
     return scenario

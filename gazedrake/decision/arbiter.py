@@ -41,9 +41,9 @@ class ArbiterState(Immutable):
     pending: FixationCommand | None = None
     release_time: float = 0.0
     decision_count: int = 0
-    search_last_seen: tuple = ()
-    """When each search point was last inside the camera's view (s;
-    -inf: never)."""
+    search_spawns_seen: tuple = ()
+    """For each search point, how many objects the robot expected to have
+    appeared when it was last inside the camera's view (0: never)."""
 
 
 @dc.dataclass(frozen=True)
@@ -60,8 +60,10 @@ class DecisionInputs:
     eye_position: np.ndarray
     """The right eye's position at the fixation just read."""
 
-    search_last_seen: np.ndarray
-    """(S,) when each search point was last in view (-inf: never)."""
+    search_unseen_spawns: np.ndarray
+    """(S,) objects expected to have appeared since each search point was
+    last in view: the robot knows the task's rule (the initial objects, one
+    every spawn period, one after each of its placements)."""
 
 
 class GazeArbiter(LeafSystem):
@@ -81,12 +83,15 @@ class GazeArbiter(LeafSystem):
 
     def __init__(self, *, strategy, decision_time_mode, fixed_decision_time,
                  search_points, camera_fov_y_deg, camera_aspect,
-                 event_period, log):
+                 initial_objects, spawn_period, event_period, log):
         """``search_points`` (S, 3) are the fixed places worth a look before
-        anything is known there; the arbiter keeps, for each, when it was
-        last inside the camera's view (by the pinhole test of
-        ``field_of_view``), for the strategies' search values."""
+        anything is known there; the arbiter keeps, for each, how many
+        objects had appeared (as far as the robot can know) when it was last
+        inside the camera's view (by the pinhole test of ``field_of_view``),
+        for the strategies' search values."""
         super().__init__()
+        self._initial_objects = initial_objects
+        self._spawn_period = spawn_period
         self._search_points = np.asarray(search_points, float).reshape(-1, 3)
         self._fov = (camera_fov_y_deg, camera_aspect)
         if decision_time_mode not in ("measured", "fixed", "zero"):
@@ -103,7 +108,7 @@ class GazeArbiter(LeafSystem):
         self._gaze = self.DeclareAbstractInputPort("gaze_state",
                                                    Value(GazeState()))
         self._index = self.DeclareAbstractState(Value(ArbiterState(
-            search_last_seen=(-np.inf,) * len(self._search_points))))
+            search_spawns_seen=(0.0,) * len(self._search_points))))
         self._command_index = self.DeclareAbstractState(
             Value(FixationCommand()))
         self.DeclareStateOutputPort("fixation_command", self._command_index)
@@ -135,21 +140,28 @@ class GazeArbiter(LeafSystem):
         state.get_mutable_abstract_state(self._command_index).set_value(
             arbiter.command)
 
-    def _searched(self, arbiter, gaze, eye, time) -> tuple:
-        """Search-point sighting times after the fixation just read."""
+    def expected_spawns(self, time, placements) -> float:
+        """Objects that have appeared by ``time`` under the task's rule."""
+        return float(self._initial_objects
+                     + np.floor(time / self._spawn_period) + placements)
+
+    def _searched(self, arbiter, gaze, eye, spawns) -> tuple:
+        """Search-point sightings after the fixation just read."""
         seen = in_field_of_view(eye, gaze.point, self._search_points,
                                 *self._fov)
-        return tuple(np.where(seen, time, arbiter.search_last_seen))
+        return tuple(np.where(seen, spawns, arbiter.search_spawns_seen))
 
     def _decide(self, context, arbiter, time) -> ArbiterState:
         gaze = self._gaze.Eval(context)
         eye = gaze_geometry.eye_pose_world(gaze.q_goal)[:3, 3]
-        arbiter = dc.replace(arbiter, search_last_seen=self._searched(
-            arbiter, gaze, eye, time))
+        beliefs = self._beliefs.Eval(context)
+        spawns = self.expected_spawns(time, beliefs.placements)
+        arbiter = dc.replace(arbiter, search_spawns_seen=self._searched(
+            arbiter, gaze, eye, spawns))
         inputs = DecisionInputs(
-            time, arbiter.decision_count, self._beliefs.Eval(context),
+            time, arbiter.decision_count, beliefs,
             {side: port.Eval(context) for side, port in self._arms.items()},
-            gaze, eye, np.array(arbiter.search_last_seen))
+            gaze, eye, spawns - np.array(arbiter.search_spawns_seen))
         start = wall_clock.perf_counter()
         decision = self._strategy.decide(inputs)
         elapsed = wall_clock.perf_counter() - start

@@ -71,9 +71,15 @@ class ProblemSettings:
     aspect: float
     sensitivity: float
     n_observations: int
-    new_entity_rate: float
     fixation_cycle_time: float
     discount: float
+
+
+NEW_ENTITY_RATE = np.log(2.0)
+"""The search points' staleness is counted in objects expected to have
+appeared since the point was last in view, each on one side or the other
+with probability 1/2; with this rate, p_new = 1 - exp(-k rate) = 1 - 2^-k is
+the chance that at least one of k new objects is on a given side."""
 
 
 class ProblemStrategy:
@@ -107,13 +113,13 @@ class ProblemStrategy:
                        for side, arm in inputs.arms.items()),
             beliefs=tuple(b for b in beliefs.entities if not b.held),
             search_points=s.search_points,
-            search_staleness=inputs.time - inputs.search_last_seen,
+            search_staleness=inputs.search_unseen_spawns,
             spawn_regions=s.spawn_regions, eye_position=inputs.eye_position,
             q=s.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.fov_y_deg, aspect=s.aspect,
             sensitivity=s.sensitivity, n_observations=s.n_observations,
-            new_entity_rate=s.new_entity_rate,
+            new_entity_rate=NEW_ENTITY_RATE,
             fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
             decision_count=inputs.decision_count)
 

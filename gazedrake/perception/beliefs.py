@@ -29,6 +29,9 @@ class BeliefSet(Immutable):
     fixation_id: int = 0
     """The last fixation whose observations these beliefs include."""
 
+    placements: int = 0
+    """Objects the robot has put in its containers so far."""
+
     def get(self, entity_id: int) -> EntityBelief | None:
         for entity in self.entities:
             if entity.entity_id == entity_id:

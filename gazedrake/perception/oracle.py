@@ -66,4 +66,5 @@ class OracleBeliefs(LeafSystem):
                 entities.append(exact_belief(
                     self._object_ids[slot], "object", world.positions[slot],
                     seen, held=status == in_hand))
-        return BeliefSet(tuple(entities), world.version, fixation_id)
+        return BeliefSet(tuple(entities), world.version, fixation_id,
+                         world.placed_count)

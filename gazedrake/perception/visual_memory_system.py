@@ -113,10 +113,11 @@ class VisualMemorySystem(LeafSystem):
                 current.beliefs)
 
     def _snapshot(self, current, memory, fixation_id=None, **changes):
+        retired = changes.get("retired", current.retired)
         beliefs = BeliefSet(
             tuple(memory.beliefs()), current.beliefs.version + 1,
             current.beliefs.fixation_id if fixation_id is None
-            else fixation_id)
+            else fixation_id, len(retired))
         return dc.replace(current, beliefs=beliefs,
                           next_diffusion=memory.next_diffusion_time(),
                           **changes)
