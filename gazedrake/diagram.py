@@ -43,7 +43,8 @@ from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.scenario import RepositoryPath, Scenario
 from gazedrake.trial_log import TrialLog
 from gazedrake.world import task
-from gazedrake.world.scene import SIDES, AddScene, Scene, side_xy, table_bounds
+from gazedrake.world.scene import (SIDES, AddScene, MakeHumanoidPlant, Scene,
+                                   side_xy, table_bounds)
 from gazedrake.world.world_system import World
 
 
@@ -146,11 +147,12 @@ def _learnt_q(scenario):
 def _add_arms(builder, scenario, scene, world, log):
     sides = _side_assignment(scenario, scene)
     settings = _arm_settings(scenario, scene)
+    robot = MakeHumanoidPlant()
     arms = {}
     for side in SIDES:
         arm = builder.AddNamedSystem(f"{side}_arm", ArmOptionController(
             side=side, settings=settings,
-            ik_solver=ArmInverseKinematics(plant=scene.plant, side=side),
+            ik_solver=ArmInverseKinematics(plant=robot, side=side),
             policy=_policy(scenario, sides),
             event_period=scenario.event_period, log=log))
         builder.Connect(world.GetOutputPort("state"),

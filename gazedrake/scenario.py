@@ -39,7 +39,7 @@ class WorkspaceConfig:
     its mirror image in y. The spawn region lies inside the region the right
     palm reaches palm-down (tests/test_arm_ik.py checks it by IK)."""
 
-    spawn_x: list[float] = dc.field(default_factory=lambda: [0.20, 0.30])
+    spawn_x: list[float] = dc.field(default_factory=lambda: [0.22, 0.30])
     """Range of x where new objects appear (m)."""
 
     spawn_y: list[float] = dc.field(default_factory=lambda: [-0.16, -0.04])

@@ -1,24 +1,15 @@
 """Shared fixtures: the humanoid plant and short deterministic trials."""
 
-import numpy as np
 import pytest
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.parsing import Parser
-from pydrake.multibody.plant import MultibodyPlant
 
 from gazedrake.scenario import Scenario
-from gazedrake.world.scene import MODELS_DIR
+from gazedrake.world.scene import MakeHumanoidPlant
 
 
 @pytest.fixture(scope="session")
 def humanoid_plant():
     """The humanoid alone, root welded as in the scene."""
-    plant = MultibodyPlant(time_step=0.0)
-    Parser(plant).AddModels(str(MODELS_DIR / "humanoid.urdf"))
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("root_link"),
-                     RigidTransform(RotationMatrix.MakeZRotation(np.pi)))
-    plant.Finalize()
-    return plant
+    return MakeHumanoidPlant()
 
 
 def deterministic_scenario(**task) -> Scenario:

@@ -14,7 +14,7 @@ from gazedrake.diagram import _arm_settings
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.trial_log import TrialLog
-from gazedrake.world.scene import AddScene
+from gazedrake.world.scene import AddScene, MakeHumanoidPlant
 from pydrake.systems.framework import DiagramBuilder
 
 OBJECT_ID = 5
@@ -47,7 +47,7 @@ def harness():
     log = TrialLog()
     arm = ArmOptionController(
         side="right", settings=_arm_settings(scenario, scene),
-        ik_solver=ArmInverseKinematics(plant=scene.plant, side="right"),
+        ik_solver=ArmInverseKinematics(plant=MakeHumanoidPlant(), side="right"),
         policy=GoToObjectPolicy(), event_period=0.01, log=log)
     context = arm.CreateDefaultContext()
     arm.GetInputPort("world_state").FixValue(context, FakeWorld())

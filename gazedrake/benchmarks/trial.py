@@ -1,8 +1,8 @@
 """Wall time of one whole trial and where it goes.
 
-Times a trial of the default scenario (no replay) and, by wrapping the
-three costly calls, its split between rendering the label image, arm IK,
-the head-angle solve and the rest (event handling, Python systems).
+Times a trial (no replay) and, by wrapping the costly calls, its split
+between rendering the label image, arm IK, the head-angle solve and the
+rest (event handling, Python systems, perception and decisions).
 Rendering is the time of the detector's image-reading ticks less the
 detection itself: the label image with the pose updates it pulls.
 """
@@ -46,12 +46,8 @@ def _log_length(args):
     return len(args[0]._log.events)
 
 
-def run(seconds=300.0, seed=0) -> dict:
-    """Figures for a ``seconds`` trial with the scripted policy."""
-    scenario = Scenario()
-    scenario.random_seed = seed
-    scenario.task.seconds_per_trial = seconds
-    scenario.arbiter.decision_time = "zero"
+def _profile(scenario) -> dict:
+    """Wall time of one trial of ``scenario`` and its split."""
     totals = {"reading": 0.0, "reading_idle": 0.0, "detection": 0.0,
               "ik": 0.0, "head_solve": 0.0}
     with _timed(detector_module.Detector, "_Tick", totals, "reading",
@@ -63,17 +59,40 @@ def run(seconds=300.0, seed=0) -> dict:
         start = time.perf_counter()
         result = RunTrial(scenario)
         wall = time.perf_counter() - start
-    rendering = totals["reading"] - totals["detection"]
-    rest = (wall - totals["reading"] - totals["ik"]
-            - totals["head_solve"])
+    seconds = scenario.task.seconds_per_trial
     return {
         "simulated_s": seconds, "wall_s": wall,
         "real_time_factor": seconds / wall,
-        "rendering_s": rendering, "detection_s": totals["detection"],
-        "ik_s": totals["ik"], "head_solve_s": totals["head_solve"],
-        "rest_s": rest,
+        "rendering_s": totals["reading"] - totals["detection"],
+        "detection_s": totals["detection"], "ik_s": totals["ik"],
+        "head_solve_s": totals["head_solve"],
+        "rest_s": wall - totals["reading"] - totals["ik"]
+        - totals["head_solve"],
         "fixations": result.summary["fixations"],
         "options": sum(result.summary["options_run"].values()),
         "objects_placed": result.summary["objects_placed"],
     }
 
+
+def run(seconds=300.0, seed=0) -> dict:
+    """Figures for a ``seconds`` trial of two set-ups: the scripted one
+    (ground-truth beliefs, the scripted policy, gaze on each arm's target
+    in turn) and the paper's (camera, particle filters, Q-MDP, reward-based
+    gaze), both with zero decision time."""
+    figures = {}
+    for name, overrides in (
+            ("scripted", {"perception": "oracle", "policy": "scripted",
+                          "strategy": "arm_targets"}),
+            ("paper", {})):
+        scenario = Scenario()
+        scenario.random_seed = seed
+        scenario.task.seconds_per_trial = seconds
+        scenario.arbiter.decision_time = "zero"
+        scenario.perception.mode = overrides.get("perception",
+                                                 scenario.perception.mode)
+        scenario.policy.name = overrides.get("policy", scenario.policy.name)
+        scenario.arbiter.strategy = overrides.get("strategy",
+                                                  scenario.arbiter.strategy)
+        for key, value in _profile(scenario).items():
+            figures[f"{name}_{key}"] = value
+    return figures

@@ -19,6 +19,11 @@ BENT_ELBOW = np.deg2rad([-60.0, 20.0, 30.0, 70.0, -30.0, 0.0, 0.0])
 """A comfortable posture with the forearm over the table; IK seed and cost
 centre."""
 
+RESTART_POSTURES = (BENT_ELBOW,
+                    np.deg2rad([-30.0, 50.0, 40.0, 80.0, 0.0, -20.0, 0.0]),
+                    np.deg2rad([-70.0, 40.0, 60.0, 50.0, 40.0, 0.0, 0.0]))
+"""Starting postures for the IK search when the arm's own fails."""
+
 PALM_NORMAL_SIGN = {"right": 1.0, "left": -1.0}
 """The palm faces +z of the right palm frame and -z of the left (iKin)."""
 
@@ -41,7 +46,7 @@ class ArmInverseKinematics:
             downward vertical (rad).
     """
 
-    def __init__(self, *, plant, side, position_tolerance=0.002,
+    def __init__(self, *, plant, side, position_tolerance=0.0005,
                  palm_down_tolerance=np.deg2rad(10.0)):
         self._plant = plant
         self._context = plant.CreateDefaultContext()
@@ -57,9 +62,31 @@ class ArmInverseKinematics:
 
     def solve(self, p_palm_world, q_seed=None) -> IkResult:
         """Arm angles for ``p_palm_world``; ``success`` is False when no
-        palm-down posture reaches it (the best found is still returned)."""
-        q_seed = BENT_ELBOW if q_seed is None else np.asarray(q_seed)
-        q_seed = np.clip(q_seed, self.lower, self.upper)
+        palm-down posture reaches it (the best found is still returned).
+        The search starts from ``q_seed`` (the arm's current angles) and,
+        should SNOPT stop in a local minimum there, from the fixed
+        ``RESTART_POSTURES``."""
+        target = np.asarray(p_palm_world, dtype=float)
+        ik, q = self._program(target)
+        initial = self._plant.GetPositions(self._context)
+        best = None
+        seeds = ([] if q_seed is None else [q_seed]) + list(RESTART_POSTURES)
+        for seed in seeds:
+            initial[self.position_indices] = np.clip(seed, self.lower,
+                                                     self.upper)
+            result = Solve(ik.prog(), initial)
+            q_arm = result.GetSolution(q)[self.position_indices]
+            candidate = IkResult(q_arm, bool(result.is_success()),
+                                 self.palm_position_error(q_arm, target))
+            if candidate.success:
+                return candidate
+            if best is None or candidate.position_error < best.position_error:
+                best = candidate
+        return best
+
+    def _program(self, target):
+        """The IK problem for one palm goal: arm joints free, the rest held,
+        palm within the position tolerance and the palm-down cone."""
         ik = InverseKinematics(self._plant, self._context)
         q = ik.q()
         fixed = np.setdiff1d(np.arange(self._plant.num_positions()),
@@ -69,21 +96,15 @@ class ArmInverseKinematics:
                         self._plant.GetPositionUpperLimits())
         ik.prog().AddBoundingBoxConstraint(q_now[fixed], q_now[fixed],
                                            q[fixed])
-        target = np.asarray(p_palm_world, dtype=float)
         ik.AddPositionConstraint(
             self._palm, np.zeros(3), self._plant.world_frame(),
             target - self._tolerance, target + self._tolerance)
         ik.AddAngleBetweenVectorsConstraint(
             self._plant.world_frame(), np.array([0.0, 0.0, -1.0]),
             self._palm, self._normal, 0.0, self._cone)
-        arm = q[self.position_indices]
-        ik.prog().AddQuadraticErrorCost(np.eye(7) * 0.01, BENT_ELBOW, arm)
-        initial = q_now.copy()
-        initial[self.position_indices] = q_seed
-        result = Solve(ik.prog(), initial)
-        q_arm = result.GetSolution(q)[self.position_indices]
-        error = self.palm_position_error(q_arm, target)
-        return IkResult(q_arm, bool(result.is_success()), error)
+        ik.prog().AddQuadraticErrorCost(np.eye(7) * 0.01, BENT_ELBOW,
+                                        q[self.position_indices])
+        return ik, q
 
     def palm_position(self, q_arm) -> np.ndarray:
         """Palm centre in the world frame for the arm angles ``q_arm``."""

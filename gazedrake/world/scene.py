@@ -96,6 +96,16 @@ def _humanoid(plant, parser):
           RotationMatrix.MakeZRotation(np.pi))
 
 
+def MakeHumanoidPlant() -> MultibodyPlant:
+    """The humanoid alone, finalized: the robot's own kinematic model, for
+    its IK (the scene's plant also carries the object pool, which would
+    make every IK problem hundreds of variables larger)."""
+    plant = MultibodyPlant(time_step=0.0)
+    _humanoid(plant, Parser(plant))
+    plant.Finalize()
+    return plant
+
+
 def AddScene(builder, scenario) -> Scene:
     """Adds the SceneGraph (the plant stays outside the diagram) and builds
     the scene the Scenario describes."""

@@ -114,10 +114,10 @@ class World(LeafSystem):
 
     def _CalcObjectPositions(self, context, output):
         world = self.world_state(context)
-        positions = np.where(
-            (world.status == task.ObjectStatus.INACTIVE)
-            | (world.status == task.ObjectStatus.DROPPED),
-            PARKED_POSITION[:, None], world.positions.T).T
+        in_play = np.isin(world.status, (task.ObjectStatus.ON_TABLE,
+                                         task.ObjectStatus.IN_HAND))
+        positions = np.where(in_play[:, None], world.positions,
+                             PARKED_POSITION)
         for arm in range(2):
             slot = world.holding[arm]
             if slot >= 0:
