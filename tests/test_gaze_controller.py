@@ -4,7 +4,6 @@ settled, and the head-angle solver's behaviour at the limits."""
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
 from gazedrake.control.gaze_controller import FixationCommand, GazeController
 from gazedrake.immutable import frozen_array

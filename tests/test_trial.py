@@ -1,7 +1,6 @@
 """Whole trials: determinism, the main script and its errors, the
 committed block diagram."""
 
-import re
 import subprocess
 import sys
 from pathlib import Path

@@ -11,7 +11,7 @@ import time
 from contextlib import contextmanager
 
 from gazedrake.perception import detector as detector_module
-from gazedrake.robot import arm_ik, gaze_geometry
+from gazedrake.robot import arm_ik
 from gazedrake.control import gaze_controller
 from gazedrake.scenario import Scenario
 from gazedrake.trial import RunTrial
