@@ -1,9 +1,32 @@
 """Shared fixtures: the humanoid plant and short deterministic trials."""
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
+from gazedrake.decision.smdp import load_q
+from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.scenario import Scenario
 from gazedrake.world.scene import MakeHumanoidPlant
+
+
+EYE = np.array([0.063, -0.034, 0.341])
+"""The right eye at the head's rest posture (world frame)."""
+
+
+@pytest.fixture(scope="session")
+def q():
+    """The committed learnt Q-values of the arm SMDP."""
+    return load_q(Path(__file__).resolve().parents[1] / "models"
+                  / "arm_policy.npz").q
+
+
+@pytest.fixture(scope="session")
+def model():
+    """A synthetic observation model: 3 mm foveal, 2 cm peripheral."""
+    return ObservationModel.synthetic(EYE, foveal_std=0.003,
+                                      peripheral_std=0.02)
 
 
 @pytest.fixture(scope="session")

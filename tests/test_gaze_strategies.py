@@ -1,7 +1,6 @@
 """Tests of the gaze strategies on plain GazeProblems (no Drake)."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +23,7 @@ from gazedrake.decision.gaze_strategies import (
     spawn_spread,
     uncertainty_reductions,
 )
-from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, TableStatus, load_q
+from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, TableStatus
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
 
@@ -42,16 +41,6 @@ def _region(y_low, y_high):
 
 
 REGIONS = {"right": _region(-0.35, -0.1), "left": _region(0.1, 0.35)}
-
-
-@pytest.fixture(scope="module")
-def q():
-    return load_q(Path(__file__).resolve().parents[1] / "models" / "arm_policy.npz").q
-
-
-@pytest.fixture(scope="module")
-def model():
-    return ObservationModel.synthetic(EYE, foveal_std=0.003, peripheral_std=0.02)
 
 
 def _belief(entity_id, centre, spread, kind="object", n=500, seed=None):

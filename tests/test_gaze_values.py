@@ -1,6 +1,5 @@
 """Tests of the value of information of a fixation (eqs. 4-8) and the search value."""
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,7 +8,7 @@ from hypothesis import strategies as st
 
 from gazedrake.decision import gaze_values as gv
 from gazedrake.decision.qmdp import option_values, particle_mass_within
-from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, Option, TableStatus, load_q
+from gazedrake.decision.smdp import ArmPosition, ArmState, HandStatus, Option, TableStatus
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief, reweight
 
@@ -23,16 +22,6 @@ GRASPER = gv.ArmOutlook("right", ABOUT_TO_GRASP, entity_id=3)
 SEARCHER = gv.ArmOutlook("left", IDLE, needs_search=True)
 CENTRE = np.array([0.4, -0.15])
 AT_CENTRE = np.append(CENTRE, OBJECT_Z)
-
-
-@pytest.fixture(scope="module")
-def q():
-    return load_q(Path(__file__).resolve().parents[1] / "models" / "arm_policy.npz").q
-
-
-@pytest.fixture(scope="module")
-def model():
-    return ObservationModel.synthetic(EYE, foveal_std=0.003, peripheral_std=0.02)
 
 
 def _belief(spread, centre=CENTRE, n=500, seed=0, weights=None):

@@ -194,8 +194,7 @@ class ArmOptionController(LeafSystem):
         goal = self._goal(option, target_id, beliefs, q_now)
         solution = self._ik.solve(goal + error, q_now) if moves else None
         q_goal = solution.q_arm if moves else q_now
-        reached = (not moves) or (solution.success and np.linalg.norm(
-            error[:2]) <= s.grasp_sensitivity)
+        reached = (not moves) or self._reached(solution, error)
         self._log.record(time, "option_start", arm=self._side,
                          option=execution.OPTION_NAMES[option],
                          target=target_id, goal=goal, duration=duration)
@@ -206,6 +205,12 @@ class ArmOptionController(LeafSystem):
             reach_error=frozen_array(error), reached=bool(reached),
             option_count=current.option_count + 1,
             beliefs_version=beliefs.version)
+
+    def _reached(self, solution, reach_error) -> bool:
+        """A move succeeds when IK found a posture and the controller's
+        reach error stays within the grasp sensitivity."""
+        return bool(solution.success and np.linalg.norm(reach_error[:2])
+                    <= self._settings.grasp_sensitivity)
 
     def _goal(self, option, target_id, beliefs: BeliefSet, q_now):
         target = beliefs.get(target_id) if target_id >= 0 else None
@@ -227,8 +232,7 @@ class ArmOptionController(LeafSystem):
                 self._settings.retarget_distance:
             return dc.replace(current, beliefs_version=beliefs.version)
         solution = self._ik.solve(goal + current.reach_error, q_now)
-        reached = solution.success and np.linalg.norm(
-            current.reach_error[:2]) <= self._settings.grasp_sensitivity
+        reached = self._reached(solution, current.reach_error)
         self._log.record(time, "retarget", arm=self._side,
                          target=current.target_id, goal=goal)
         return dc.replace(

@@ -26,6 +26,12 @@ class SideAssignment:
     def container(self, beliefs: BeliefSet, side):
         return beliefs.get(self._containers[side])
 
+    def nearest_object(self, beliefs: BeliefSet, side, palm):
+        """The object on ``side`` whose estimate is nearest the palm, or
+        None."""
+        return min(self.objects(beliefs, side), default=None,
+                   key=lambda e: np.linalg.norm(e.mean - palm[:2]))
+
     def objects(self, beliefs: BeliefSet, side) -> list:
         sign = 1.0 if side == "left" else -1.0
         return [e for e in beliefs.of_kind("object") if not e.held
@@ -46,10 +52,8 @@ class ScriptedPolicy:
         if arm.arm_position == ArmPosition.ON_OBJECT and beliefs.get(
                 arm.target_id) is not None:
             return Option.GRASP_OBJECT, arm.target_id
-        objects = self._sides.objects(beliefs, side)
-        if objects:
-            nearest = min(objects, key=lambda e: np.linalg.norm(
-                e.mean - palm[:2]))
+        nearest = self._sides.nearest_object(beliefs, side, palm)
+        if nearest is not None:
             return Option.MOVE_TO_OBJECT, nearest.entity_id
         if arm.arm_position != ArmPosition.ON_TABLE:
             return Option.MOVE_TO_TABLE, -1
@@ -130,10 +134,8 @@ class QmdpPolicy:
         objects = self._sides.objects(beliefs, side)
         if any(o.entity_id == arm.target_id for o in objects):
             return arm.target_id
-        if not objects:
-            return None
-        return min(objects, key=lambda e: np.linalg.norm(
-            e.mean - palm[:2])).entity_id
+        nearest = self._sides.nearest_object(beliefs, side, palm)
+        return None if nearest is None else nearest.entity_id
 
     @staticmethod
     def _rest(arm):

@@ -12,13 +12,13 @@ import dataclasses as dc
 
 import numpy as np
 
+from gazedrake.control import option_execution as execution
 from gazedrake.control.arm_option_controller import IDLE
 from gazedrake.control.policies import SideAssignment, gating_entity
 from gazedrake.decision.arbiter import Decision, DecisionInputs
 from gazedrake.decision.gaze_strategies import STRATEGIES, GazeProblem
 from gazedrake.decision.gaze_values import ArmOutlook
-from gazedrake.decision.smdp import (ArmPosition, ArmState, HandStatus,
-                                     Option, TableStatus)
+from gazedrake.decision.smdp import ArmState, HandStatus, Option, TableStatus
 from gazedrake.random_streams import stream_rng
 
 
@@ -48,14 +48,10 @@ def next_decision_state(arm) -> ArmState:
         return state
     option = Option(arm.option)
     if option == Option.GRASP_OBJECT:
-        return dc.replace(state, arm_position=ArmPosition.ON_OBJECT,
-                          hand_status=HandStatus.GRASPING)
+        return execution.state_after_grasp(state, held=True)
     if option == Option.RELEASE_OBJECT:
-        return dc.replace(state, hand_status=HandStatus.EMPTY)
-    reached = {Option.MOVE_TO_OBJECT: ArmPosition.ON_OBJECT,
-               Option.MOVE_TO_CONTAINER: ArmPosition.ON_CONTAINER,
-               Option.MOVE_TO_TABLE: ArmPosition.ON_TABLE}[option]
-    return dc.replace(state, arm_position=reached)
+        return execution.state_after_release(state)
+    return execution.state_after_move(option, state, success=True)
 
 
 @dc.dataclass(frozen=True)
