@@ -1,5 +1,5 @@
 """The projection detector: a whole sphere's disc, blobs cut by the image
-border, entities hidden by an arm, and agreement with the rendered label
+border, entities hidden by an arm or by a nearer entity, and agreement with the rendered label
 image in a trial."""
 
 import numpy as np
@@ -61,19 +61,31 @@ def test_an_entity_behind_the_hand_is_not_seen():
     direction = palm_box[:3, 3] / np.linalg.norm(palm_box[:3, 3])
     pose = np.eye(4)
     pose[:3, :3] = _look_along_x()[:3, :3]
-    behind = palm_box[:3, 3] + 0.15 * direction
-    in_front = 0.5 * palm_box[:3, 3]
     # aim the camera (at the origin) at the palm
     z = direction
     x = np.cross([0.0, 0.0, 1.0], z)
     x /= np.linalg.norm(x)
     pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    behind = palm_box[:3, 3] + 0.15 * direction
+    in_front = 0.5 * palm_box[:3, 3] + 0.03 * x  # beside the other's ray
     kwargs = dict(camera_pose_world=pose, intrinsics=INTRINSICS,
                   width=WIDTH, height=HEIGHT,
                   spheres=[(1, behind, 0.01), (2, in_front, 0.01)])
     assert [d.entity_id for d in project_entities(**kwargs)] == [1, 2]
     hidden = project_entities(**kwargs, occluders=[(arm, HOME_POSTURE)])
     assert [d.entity_id for d in hidden] == [2]
+
+
+def test_a_sphere_behind_another_loses_the_pixels_they_share():
+    alone = _project([(1, [0.5, 0.0, 0.0], 0.02)])[0]
+    far, near = _project([(1, [0.5, 0.0, 0.0], 0.02),
+                          (2, [0.4, 0.02, 0.0], 0.02)])
+    near_alone = _project([(2, [0.4, 0.02, 0.0], 0.02)])[0]
+    assert near.pixel_count == near_alone.pixel_count
+    assert 0.2 * alone.pixel_count < far.pixel_count < 0.8 * alone.pixel_count
+    # the near sphere lies to the left (+y) in the world, so to smaller u:
+    # the far one's visible part, and its centroid, move to larger u
+    assert far.centroid[0] > alone.centroid[0] + 2.0
 
 
 def test_projection_agrees_with_the_rendered_label_image():
@@ -105,8 +117,9 @@ def _aimed_at(point):
     return pose
 
 
-def _brute_force_hidden(u, v, depth, pose, arms):
-    """Every pixel's ray against every link and palm, nothing culled."""
+def _brute_force_hidden(u, v, depth, pose, arms, nearer_spheres=()):
+    """Every pixel's ray against every link, palm and nearer sphere,
+    nothing culled."""
     from gazedrake.perception import projection
 
     origin = pose[:3, 3]
@@ -122,6 +135,11 @@ def _brute_force_hidden(u, v, depth, pose, arms):
         entry = projection._ray_box_hit(origin, rays, palm[None],
                                         arm.half_palm[None])[:, 0]
         hidden |= entry < depth
+    for centre, radius in nearer_spheres:
+        offset = np.asarray(centre) - origin
+        distance = np.linalg.norm(offset)
+        hidden |= rays @ (offset / distance) >= np.sqrt(
+            1.0 - (radius / distance) ** 2)
     return hidden
 
 
@@ -147,8 +165,10 @@ def test_culled_arm_tests_hide_the_same_pixels_as_testing_every_ray():
                                              INTRINSICS, WIDTH, HEIGHT)
             if len(u) == 0:
                 continue
-            hidden = _brute_force_hidden(u, v, np.linalg.norm(centre),
-                                         pose, arms)
+            depth = np.linalg.norm(centre)
+            nearer = [(c, r) for _, c, r in spheres
+                      if np.linalg.norm(c) < depth]
+            hidden = _brute_force_hidden(u, v, depth, pose, arms, nearer)
             expected = int((~hidden).sum())
             got = seen[entity_id].pixel_count if entity_id in seen else 0
             assert got == expected

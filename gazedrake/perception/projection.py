@@ -12,10 +12,13 @@ the same kind of ``Detection``:
   and only the pixels inside the image count, so the pixel count falls and the centroid
   moves inwards exactly as a rendered blob's does, and ``touches_border``
   is set the same way;
-- an entity hidden by a hand: the pixels whose camera ray meets an arm
-  (its links as capsules, the palm as a box) nearer than the entity are
-  removed. A half-hidden object then has half its pixels, and the
-  Triangulator's visible-fraction rule drops it as it drops rendered ones.
+- an entity hidden by a hand or by another entity: the pixels whose
+  camera ray meets an arm (its links as capsules, the palm as a box)
+  nearer than the entity are removed, and a pixel two entities' silhouettes
+  share belongs to the nearer one (entities ordered by their centres'
+  distance from the camera, as a depth buffer would for equal spheres). A
+  half-hidden object then has half its pixels, and the Triangulator's
+  visible-fraction rule drops it as it drops rendered ones.
   Only the rays that can meet a part are cast: parts wholly outside the
   view are left out, and each remaining part is tested, in one batch for
   all entities, only against the pixels inside its own pixel box and
@@ -325,6 +328,17 @@ class ArmOccluder:
         return segments, palm_box
 
 
+def _in_front(u, v, depth, width) -> np.ndarray:
+    """Whether each silhouette pixel (u, v) at ``depth`` is the nearest of
+    all the silhouettes that cover that pixel (ties: the first listed)."""
+    order = np.argsort(depth, kind="stable")
+    pixel = (v * width + u).astype(np.int64)[order]
+    _, first = np.unique(pixel, return_index=True)
+    front = np.zeros(len(u), bool)
+    front[order[first]] = True
+    return front
+
+
 def project_entities(*, camera_pose_world, intrinsics, width, height,
                      spheres=(), boxes=(), occluders=()) -> tuple:
     """Detections of the entities the camera at ``camera_pose_world``
@@ -347,8 +361,8 @@ def project_entities(*, camera_pose_world, intrinsics, width, height,
     v = np.concatenate([v for _, _, (_, v) in shapes])
     depth = np.repeat([np.linalg.norm(np.asarray(c, float) - origin)
                        for _, c, _ in shapes], counts)
-    seen = ~ArmParts.of(occluders, camera_pose_world, intrinsics, width,
-                        height).hidden(
+    seen = _in_front(u, v, depth, width) & ~ArmParts.of(
+        occluders, camera_pose_world, intrinsics, width, height).hidden(
         u, v, depth, camera_pose_world, intrinsics)
     detections = []
     for (entity_id, _, _), u_entity, v_entity, seen_entity in zip(
