@@ -64,7 +64,10 @@ class WorkspaceConfig:
 
     min_object_spacing: float = 0.06
     """Smallest distance between a new object and any object on the table
-    (m); spawning retries until it holds."""
+    (m). A spawn region with no such spot is full: the new object goes to
+    the other side's, and when both are full (about four objects each) the
+    spawn is skipped and logged as ``spawn_skipped``, so objects never
+    overlap."""
 
 
 @dc.dataclass
@@ -88,7 +91,8 @@ class TaskConfig:
     what is on the table, not what a trial can spawn; a trial long enough
     to have more in play (one more per ``spawn_period``) gets a larger
     pool. A spawn the pool cannot serve (dropped objects keep their slots)
-    is logged as ``spawn_skipped`` and counted in the summary."""
+    is logged as ``spawn_skipped`` and counted in the summary, as is one
+    for which neither spawn region has room (``min_object_spacing``)."""
 
     seconds_per_trial: float = 300.0
     """Length of one trial on the simulator clock (s)."""

@@ -127,7 +127,8 @@ def test_summary_names_seeds_failed_grasps_skipped_spawns_and_decisions():
     # grasps_failed is the seed, spawns_skipped the seed's parity
     assert f"Failed grasps: {sum(range(5)) * 2 + sum(range(6))} in all" \
         in text
-    assert "Skipped spawns (object pool exhausted): 7 in all" in text
+    assert ("Skipped spawns (both spawn regions full, or the object pool "
+            "exhausted): 7 in all") in text
     assert "median 3.00 ms" in text
     assert "paired tests" in text and "p (Wilcoxon)" in text
 

@@ -154,7 +154,38 @@ def test_an_exhausted_pool_is_logged_not_silent():
     harness.step(60.1)
     assert harness.state().spawn_count == 6
     assert harness.log.count("spawn_skipped") == 1
+    assert harness.log.of_kind("spawn_skipped")[0]["cause"] == task.NO_FREE_SLOT
     assert harness.state().skipped_count == 1
+
+
+def _fill_table(rules, pool=40):
+    """Spawns into a 40-slot pool until a spawn finds no room; the world
+    and the (slot, cause) of every spawn."""
+    world, outcomes = task.initial_world(pool, rules), []
+    for k in range(pool):
+        world, slot, cause = task.spawn(world, rules,
+                                        np.random.default_rng([7, k]))
+        outcomes.append((slot, cause))
+        if cause:
+            break
+    return world, outcomes
+
+
+def test_no_spawn_lands_within_the_spacing_of_an_object_on_the_table():
+    rules = WorldHarness().rules
+    world, outcomes = _fill_table(rules)
+    xy = world.positions[world.objects_with(ObjectStatus.ON_TABLE), :2]
+    gaps = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    assert np.min(gaps[np.triu_indices(len(xy), 1)]) >= rules.min_spacing
+    assert outcomes[-1] == (-1, task.NO_ROOM)
+
+
+def test_a_full_spawn_region_sends_new_objects_to_the_other_side():
+    rules = WorldHarness().rules
+    world, _ = _fill_table(rules)
+    on_table = world.objects_with(ObjectStatus.ON_TABLE)
+    per_side = np.bincount(world.side[on_table], minlength=2)
+    assert np.all(per_side >= 3)  # both regions filled before a skip
 
 
 def _place_one(harness, side="right"):

@@ -95,8 +95,8 @@ def study_facts(rows) -> list[str]:
                      "condition has the same seed)." if len(seeds) > 1
                      else f"Seed {seeds[0]}.")
     for column, label in (("grasps_failed", "Failed grasps"),
-                          ("spawns_skipped", "Skipped spawns (object pool "
-                           "exhausted)")):
+                          ("spawns_skipped", "Skipped spawns (both spawn "
+                           "regions full, or the object pool exhausted)")):
         values = [r[column] for r in good if r.get(column) is not None]
         if values:
             facts.append(f"{label}: {sum(values)} in all, at most "

@@ -3,7 +3,8 @@
 Where every object really is, which hand holds it, what fell into which
 container, and the rules of the paper's task: a new object every
 ``spawn_period`` seconds and after every correct placement, at a random spot
-of a random side's spawn region; the magnet grasp, which holds only when the
+of a random side's spawn region at least ``min_spacing`` from every object
+on the table (the other side's when that one is full; none when both are); the magnet grasp, which holds only when the
 palm centre is within ``grasp_sensitivity`` of the object's centre in the
 table plane and the hand is empty; and release, which places the object when
 the palm is over its side's container (inside the container's footprint),
@@ -54,16 +55,23 @@ def initial_world(pool_size: int, rules: TaskRules) -> WorldState:
         dropped_count=0)
 
 
-def _spawn_point(rules, rng, side, occupied) -> np.ndarray:
-    """A random point of ``side``'s spawn region, away from ``occupied``
-    (tries 100 times, then takes the last draw)."""
+SPAWN_TRIES = 100
+"""Random draws a spawn region gets to find a spot ``min_spacing`` away
+from every object on the table before it counts as full."""
+
+
+def _spawn_point(rules, rng, side, occupied) -> np.ndarray | None:
+    """A random point of ``side``'s spawn region at least ``min_spacing``
+    from every object in ``occupied``, or None when ``SPAWN_TRIES`` draws
+    found none (the region is full: a new object there would overlap
+    one on the table)."""
     y_range = np.sort([side_xy([0, y], side)[1] for y in rules.spawn_y_right])
-    for _ in range(100):
+    for _ in range(SPAWN_TRIES):
         xy = np.array([rng.uniform(*rules.spawn_x), rng.uniform(*y_range)])
         if len(occupied) == 0 or np.min(np.linalg.norm(
                 occupied[:, :2] - xy, axis=1)) >= rules.min_spacing:
-            break
-    return np.array([*xy, rules.object_height()])
+            return np.array([*xy, rules.object_height()])
+    return None
 
 
 def free_slot(world: WorldState) -> int:
@@ -80,15 +88,26 @@ def free_slot(world: WorldState) -> int:
     return -1
 
 
+NO_FREE_SLOT = "no free pool slot"
+NO_ROOM = "no room in either spawn region"
+"""Why ``spawn`` put no object on the table."""
+
+
 def spawn(world: WorldState, rules: TaskRules, rng):
-    """Puts a new object on a random side; returns (world, slot) with slot
-    -1 when no slot is free."""
+    """Puts a new object on a random side, or on the other side when the
+    first has no room; returns (world, slot, "") or, when it cannot,
+    (world, -1, NO_FREE_SLOT or NO_ROOM)."""
     slot = free_slot(world)
     if slot < 0:
-        return world, -1
-    side_index = int(rng.integers(2))
+        return world, -1, NO_FREE_SLOT
+    first = int(rng.integers(2))
     on_table = world.positions[world.objects_with(ObjectStatus.ON_TABLE)]
-    point = _spawn_point(rules, rng, SIDES[side_index], on_table)
+    for side_index in (first, 1 - first):
+        point = _spawn_point(rules, rng, SIDES[side_index], on_table)
+        if point is not None:
+            break
+    else:
+        return world, -1, NO_ROOM
     status, positions, side, serial = (
         world.status.copy(), world.positions.copy(), world.side.copy(),
         world.spawn_serial.copy())
@@ -96,7 +115,7 @@ def spawn(world: WorldState, rules: TaskRules, rng):
         ObjectStatus.ON_TABLE, point, side_index, world.spawn_count)
     return world.replace(status=status, positions=positions, side=side,
                          spawn_serial=serial,
-                         spawn_count=world.spawn_count + 1), slot
+                         spawn_count=world.spawn_count + 1), slot, ""
 
 
 def grasp(world: WorldState, rules: TaskRules, arm: int, palm):

@@ -87,9 +87,9 @@ class World(LeafSystem):
 
     def _spawn(self, world, time, reason, log):
         rng = stream_rng(self._rules.seed, "spawn", world.spawn_count)
-        world, slot = task.spawn(world, self._rules, rng)
+        world, slot, cause = task.spawn(world, self._rules, rng)
         if slot < 0:
-            log.record(time, "spawn_skipped", reason=reason)
+            log.record(time, "spawn_skipped", reason=reason, cause=cause)
             return world.replace(skipped_count=world.skipped_count + 1)
         log.record(time, "spawn", entity=_entity(slot), reason=reason,
                    side=SIDES[world.side[slot]],
