@@ -1,6 +1,6 @@
 """The projection detector: a whole sphere's disc, blobs cut by the image
-border, entities hidden by an arm or by a nearer entity, and agreement with the rendered label
-image in a trial."""
+border, entities hidden by an arm or by a nearer entity, and agreement
+with the rendered label image in a trial."""
 
 import numpy as np
 import pytest

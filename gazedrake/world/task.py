@@ -4,9 +4,10 @@ Where every object really is, which hand holds it, what fell into which
 container, and the rules of the paper's task: a new object every
 ``spawn_period`` seconds and after every correct placement, at a random spot
 of a random side's spawn region at least ``min_spacing`` from every object
-on the table (the other side's when that one is full; none when both are); the magnet grasp, which holds only when the
-palm centre is within ``grasp_sensitivity`` of the object's centre in the
-table plane and the hand is empty; and release, which places the object when
+on the table (the other side's when that one is full; none when both are);
+the magnet grasp, which holds only when the palm centre is within
+``grasp_sensitivity`` of the object's centre in the table plane and the
+hand is empty; and release, which places the object when
 the palm is over its side's container (inside the container's footprint),
 lets it fall on the table where the palm is otherwise, or drops it off the
 table when the palm is beyond the table's edge.
