@@ -1,5 +1,6 @@
 """Shared fixtures: the humanoid plant and short deterministic trials."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,19 @@ from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.scenario import Scenario
 from gazedrake.trial_log import EventLogSink
 from gazedrake.world.scene import MakeHumanoidPlant
+
+REPOSITORY = Path(__file__).resolve().parent.parent
+
+
+def load_script(name: str):
+    """``scripts/<name>.py`` imported as a module, so a test can call its
+    ``main()``."""
+    spec = importlib.util.spec_from_file_location(
+        name, REPOSITORY / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
 
 EYE = np.array([0.063, -0.034, 0.341])
 """The right eye at the head's rest posture (world frame)."""

@@ -2,18 +2,12 @@
 line naming it and exit code 2, before anything is simulated; valid
 unusual inputs are accepted. One table, run through the script's main()."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from conftest import load_script
 
 from gazedrake.scenario import LoadScenario
 
-ROOT = Path(__file__).resolve().parent.parent
-_SPEC = importlib.util.spec_from_file_location(
-    "simulate_script", ROOT / "scripts" / "simulate.py")
-simulate = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(simulate)
+simulate = load_script("simulate")
 
 
 def _set(yaml_text):

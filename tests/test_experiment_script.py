@@ -1,21 +1,14 @@
 """scripts/run_experiment.py: bad arguments, exit codes, outputs."""
 
-import importlib.util
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-
-REPOSITORY = Path(__file__).resolve().parent.parent
+from conftest import REPOSITORY, load_script
 
 
 def _script():
-    path = REPOSITORY / "scripts" / "run_experiment.py"
-    spec = importlib.util.spec_from_file_location("run_experiment", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("run_experiment")
 
 
 SMALL = ["--trials", "1", "--duration", "2", "--workers", "1",

@@ -1,23 +1,20 @@
-"""The studies of issue 9: the fig5 and map grids (counts, paired seeds,
+"""The studies: the fig5 and map grids (counts, paired seeds,
 per-noise model files), the hand-eye analysis on a synthetic log with
 known answers, the map figure from a synthetic table, and the script's
 fig5 -> hand_eye path on short trials."""
 
 import gzip
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import REPOSITORY, load_script
 
 from gazedrake import scenario as scenario_module
 from gazedrake.experiment import hand_eye, specs, studies
 from gazedrake.experiment.figures import map_figure
 from gazedrake.experiment.statistics import map_cells
-
-REPOSITORY = Path(__file__).resolve().parent.parent
 
 
 def _seeds_by_group(grid_specs):
@@ -275,11 +272,7 @@ def test_fig5_results_have_a_figure_per_decision_time(tmp_path):
 # --- the script: fig5 then hand_eye on its logs ----------------------------
 
 def _script():
-    path = REPOSITORY / "scripts" / "run_experiment.py"
-    spec = importlib.util.spec_from_file_location("run_experiment", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("run_experiment")
 
 
 def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys):

@@ -89,19 +89,31 @@ def test_unseen_for_three_seconds_diffuses():
     assert growth == pytest.approx(2 * 0.01**2, rel=0.25)
 
 
-def test_grasp_pins_to_the_palm_and_placement_forgets():
-    harness = MemoryHarness()
+def _grasp_the_seen_object(harness, palm):
+    """The object seen at (0.25, -0.1) at time 0, then held by the right
+    hand at ``palm``; the beliefs at 0.1 s."""
     harness.observe(_observations(1, 0.0, [0.25, -0.1]))
     harness.step_to(0.05)
-    palm = [0.251, -0.099, 0.05]
     harness.set_arm("right", FakeArm(HandStatus.GRASPING,
                                      ArmPosition.ON_OBJECT, OBJECT), palm)
-    held = harness.step_to(0.1).get(OBJECT)
-    assert held.held
-    np.testing.assert_allclose(held.mean, palm[:2])
+    return harness.step_to(0.1)
+
+
+def _release_over_the_container(harness, palm):
+    """The right hand lets go at ``palm`` believing it is over its
+    container; the beliefs at 0.2 s."""
     harness.set_arm("right", FakeArm(HandStatus.EMPTY,
                                      ArmPosition.ON_CONTAINER), palm)
-    beliefs = harness.step_to(0.2)
+    return harness.step_to(0.2)
+
+
+def test_grasp_pins_to_the_palm_and_placement_forgets():
+    harness = MemoryHarness()
+    palm = [0.251, -0.099, 0.05]
+    held = _grasp_the_seen_object(harness, palm).get(OBJECT)
+    assert held.held
+    np.testing.assert_allclose(held.mean, palm[:2])
+    beliefs = _release_over_the_container(harness, palm)
     assert beliefs.get(OBJECT) is None and beliefs.placements == 1
 
 
@@ -109,15 +121,9 @@ def test_an_object_believed_placed_but_still_on_the_table_comes_back():
     """A release beside the container leaves the object on the table: the
     next sighting of it puts it back into memory."""
     harness = MemoryHarness()
-    harness.observe(_observations(1, 0.0, [0.25, -0.1]))
-    harness.step_to(0.05)
     palm = [0.25, -0.18, 0.08]
-    harness.set_arm("right", FakeArm(HandStatus.GRASPING,
-                                     ArmPosition.ON_OBJECT, OBJECT), palm)
-    harness.step_to(0.1)
-    harness.set_arm("right", FakeArm(HandStatus.EMPTY,
-                                     ArmPosition.ON_CONTAINER), palm)
-    assert harness.step_to(0.2).get(OBJECT) is None
+    _grasp_the_seen_object(harness, palm)
+    assert _release_over_the_container(harness, palm).get(OBJECT) is None
     harness.observe(_observations(2, 0.2, [0.25, -0.18]))
     back = harness.step_to(0.3).get(OBJECT)
     assert back is not None
@@ -128,15 +134,9 @@ def test_a_placed_objects_reused_slot_is_remembered_afresh():
     """Placed objects leave the scene and their pool slot is reused: the
     id seen again is a new object, born where it is seen."""
     harness = MemoryHarness()
-    harness.observe(_observations(1, 0.0, [0.25, -0.1]))
-    harness.step_to(0.05)
     palm = [0.251, -0.099, 0.05]
-    harness.set_arm("right", FakeArm(HandStatus.GRASPING,
-                                     ArmPosition.ON_OBJECT, OBJECT), palm)
-    harness.step_to(0.1)
-    harness.set_arm("right", FakeArm(HandStatus.EMPTY,
-                                     ArmPosition.ON_CONTAINER), palm)
-    harness.step_to(0.2)
+    _grasp_the_seen_object(harness, palm)
+    _release_over_the_container(harness, palm)
     harness.observe(_observations(2, 0.2, [0.27, 0.1]))
     beliefs = harness.step_to(0.3)
     reborn = beliefs.get(OBJECT)

@@ -148,6 +148,9 @@ def reach_timings(events, radius=DEFAULT_RADIUS, end_time=None
     window), plus ``gaze_on_at_hand_arrival``."""
     fixations = fixation_intervals(events, end_time)
     places = _object_positions(events)
+    visits_of = {}
+    """(target, its position) -> the gaze's visits there: re-reaches of
+    one target share them."""
     out = []
     for arm in sorted({e["arm"] for e in events
                        if e["event"] == "option_start"}):
@@ -166,7 +169,10 @@ def reach_timings(events, radius=DEFAULT_RADIUS, end_time=None
                     grasp_end, held = g_end["time"], bool(g_end["success"])
             hand = end["time"]
             window_end = grasp_end if np.isfinite(grasp_end) else hand
-            visits = [v for v in gaze_visits(fixations, xy, radius)
+            key = (start["target"], xy.tobytes())
+            if key not in visits_of:
+                visits_of[key] = gaze_visits(fixations, xy, radius)
+            visits = [v for v in visits_of[key]
                       if v[1] >= start["time"] and v[0] <= window_end]
             out.append({
                 "arm": arm, "target": start["target"],
