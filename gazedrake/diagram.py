@@ -343,7 +343,9 @@ def _strategy(shared: _Shared):
         sensitivity=shared.success_model,
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
-        discount=learnt.config.gamma))
+        discount=learnt.config.gamma,
+        diffusion_std=scenario.perception.diffusion_std,
+        unseen_interval=scenario.perception.unseen_interval))
 
 
 def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):

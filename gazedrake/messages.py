@@ -119,6 +119,16 @@ class ArmOutlook(Immutable):
     it. ``needs_search``: the arm knows no object on its side, or needs its
     container and has never seen it. ``target_id`` is the entity the arm's
     option under way (or its last one) aims at, -1 for none.
+
+    The horizon of two decisions (for ``reward_horizon``): ``decision_at``
+    is the simulator time of that next decision (the end of the option
+    under way; at or before now for an idle arm). ``then_state``,
+    ``then_entity_id`` and ``then_at`` describe the next decision gated by
+    a location after it, on the path where the options succeed: the
+    container's release while the hand holds or is about to grasp an
+    object, the next object's grasp otherwise (-1 and inf when there is
+    none, or none known); ``then_at`` adds Table II's mean durations of
+    the options in between.
     """
 
     side: str = "right"
@@ -127,11 +137,16 @@ class ArmOutlook(Immutable):
     entity_id: int = -1
     needs_search: bool = False
     target_id: int = -1
+    decision_at: float = 0.0
+    then_state: ArmState | None = None
+    then_entity_id: int = -1
+    then_at: float = float("inf")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "entity_id", int(self.entity_id))
         object.__setattr__(self, "needs_search", bool(self.needs_search))
         object.__setattr__(self, "target_id", int(self.target_id))
+        object.__setattr__(self, "then_entity_id", int(self.then_entity_id))
         if self.needs_search and self.entity_id >= 0:
             raise ValueError("an arm that needs search has no gating entity "
                              "in memory")

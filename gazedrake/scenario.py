@@ -155,7 +155,9 @@ class ArbiterConfig:
     """The gaze arbiter."""
 
     strategy: str = "reward"
-    """Gaze strategy by name: "reward" (the paper's, eqs. 4-8), "random"
+    """Gaze strategy by name: "reward" (the paper's, eqs. 4-8),
+    "reward_horizon" (its value over both arms' next two decisions,
+    without the winner's curse), "random"
     and "round_robin" (its baselines), "uncertainty", "reward_uncertainty",
     "full_information", "static" (always the table centre), or
     "arm_targets" (scripted: each arm's target in turn)."""

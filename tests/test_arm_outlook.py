@@ -77,7 +77,10 @@ def test_the_controller_publishes_its_policy_outlook():
     arm.GetInputPort("beliefs").FixValue(context, beliefs)
     published = arm.GetOutputPort("outlook").Eval(context)
     assert isinstance(published, ArmOutlook)
-    assert published == policy.outlook("right", arm.controller_state(context), beliefs)
+    state = arm.controller_state(context)
+    assert published == policy.outlook("right", state, beliefs, palm=arm.palm_position(state.q_goal),
+                                       durations=_arm_settings(scenario, scene).mean_durations)
+    assert published.then_entity_id == RIGHT_OBJECT and published.then_at > published.decision_at
     status = arm.GetOutputPort("status").Eval(context)
     assert (status.arm_position, status.hand_status, status.held_id) == (
         ArmPosition.OUTSIDE_TABLE, HandStatus.EMPTY, -1)

@@ -155,11 +155,20 @@ def test_an_arm_that_needs_search_looks_at_its_side(q, model):
 
 # --- baselines ---------------------------------------------------------------------------
 
+def _round_robin(n_decisions, problem_after):
+    """``n_decisions`` round-robin choices, each on ``problem_after(last visited loop key)``."""
+    chosen, last = [], -1
+    for _ in range(n_decisions):
+        chosen.append(RoundRobinStrategy().decide(problem_after(last)))
+        last = chosen[-1].loop_key
+    return chosen
+
+
 def test_round_robin_cycles_through_the_entities_in_memory_in_id_order(q, model):
     beliefs = [_belief(7, (0.5, 0.1), 0.01), _belief(2, (0.4, -0.2), 0.01), _belief(5, (0.35, 0.2), 0.01)]
     arms = [ArmOutlook("right", IDLE)]
-    chosen = [RoundRobinStrategy().decide(_problem(q, model, arms, beliefs, search=SEARCH[:2], staleness=(0, 0),
-                                                   decision_count=k)) for k in range(5)]
+    chosen = _round_robin(5, lambda last: _problem(q, model, arms, beliefs, search=SEARCH[:2], staleness=(0, 0),
+                                                   last_visited=last))
     assert [c.entity_id for c in chosen] == [2, 5, 7, 2, 5]
     np.testing.assert_allclose(chosen[0].point, beliefs[1].position3)
 
@@ -170,15 +179,14 @@ def test_round_robin_adds_the_search_points_of_an_arm_with_nothing_in_memory(q, 
     problem = _problem(q, model, arms, beliefs)
     right_cover = np.flatnonzero(problem.coverage["right"])
     assert 0 < right_cover.size < len(SEARCH)
-    chosen = [RoundRobinStrategy().decide(_problem(q, model, arms, beliefs, decision_count=k))
-              for k in range(1 + right_cover.size)]
+    chosen = _round_robin(1 + right_cover.size, lambda last: _problem(q, model, arms, beliefs, last_visited=last))
     assert [c.entity_id for c in chosen] == [5] + [-1] * right_cover.size
     np.testing.assert_array_equal([c.values["candidate"] for c in chosen[1:]], 1 + right_cover)
 
 
 def test_with_an_empty_memory_the_baselines_search(q, model):
     arms = [ArmOutlook("right", IDLE), ArmOutlook("left", IDLE)]
-    chosen = [RoundRobinStrategy().decide(_problem(q, model, arms, [], decision_count=k)) for k in range(3)]
+    chosen = _round_robin(3, lambda last: _problem(q, model, arms, [], last_visited=last))
     assert [c.values["candidate"] for c in chosen] == [0, 1, 2]
 
 

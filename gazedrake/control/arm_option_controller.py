@@ -209,9 +209,11 @@ class ArmOptionController(LeafSystem):
         output.set_value(self.controller_state(context).status())
 
     def _CalcOutlook(self, context, output):
+        current = self.controller_state(context)
         output.set_value(self._policy.outlook(
-            self._side, self.controller_state(context),
-            self._beliefs.Eval(context)))
+            self._side, current, self._beliefs.Eval(context),
+            palm=self.palm_position(current.q_goal),
+            durations=self._settings.mean_durations))
 
     def _CalcNextUpdateTime(self, context, output):
         current = self.controller_state(context)

@@ -17,7 +17,15 @@ import numpy as np
 from gazedrake.decision.qmdp import SuccessModel, location_probability, option_values
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet
-from gazedrake.task_model import SIDE_Y_DIRECTION, ArmPosition, ArmState, HandStatus, Option, TableStatus
+from gazedrake.task_model import (
+    OPTION_MEAN_DURATIONS,
+    SIDE_Y_DIRECTION,
+    ArmPosition,
+    ArmState,
+    HandStatus,
+    Option,
+    TableStatus,
+)
 
 
 class SideAssignment:
@@ -64,8 +72,9 @@ class ScriptedPolicy:
             return Option.MOVE_TO_TABLE, -1
         return None
 
-    def outlook(self, side, arm, beliefs) -> ArmOutlook:
-        return arm_outlook(side, arm, beliefs, self._sides)
+    def outlook(self, side, arm, beliefs, palm=None,
+                durations=OPTION_MEAN_DURATIONS) -> ArmOutlook:
+        return arm_outlook(side, arm, beliefs, self._sides, palm, durations)
 
     @staticmethod
     def success_probability(side, arm, beliefs):
@@ -91,12 +100,15 @@ def table_status(sides: SideAssignment, beliefs: BeliefSet, side,
     return TableStatus.EMPTY
 
 
-def arm_outlook(side, arm, beliefs: BeliefSet,
-                sides: SideAssignment) -> ArmOutlook:
+def arm_outlook(side, arm, beliefs: BeliefSet, sides: SideAssignment,
+                palm=None, durations=OPTION_MEAN_DURATIONS) -> ArmOutlook:
     """The decision the arm faces next (``messages.ArmOutlook``): the state
     its option under way ends in, with tableStatus and the gating entity as
     the policy will see them; it needs a search when it knows no object on
-    its side or, holding one, has never seen its container."""
+    its side or, holding one, has never seen its container. With ``palm``
+    (where the option under way leaves the palm) the outlook also holds
+    the gated decision after it (``following_decision``), timed with the
+    mean option ``durations``."""
     state = arm.next_decision_state()
     grasping = state.hand_status == HandStatus.GRASPING
     known = (sides.container(beliefs, side) is not None if grasping
@@ -104,8 +116,59 @@ def arm_outlook(side, arm, beliefs: BeliefSet,
     state = dc.replace(state, table_status=table_status(
         sides, beliefs, side, state.hand_status))
     gate = gating_entity(state, arm.target_id, sides, beliefs, side)
+    horizon = {}
+    if palm is not None:
+        then_state, then_entity, delay = following_decision(
+            state, arm.target_id, sides, beliefs, side, palm, durations)
+        horizon = {"then_state": then_state, "then_entity_id": then_entity,
+                   "then_at": float(arm.t_end + delay) if then_entity >= 0
+                   else float("inf")}
     return ArmOutlook(side, state, gate, needs_search=not known,
-                      target_id=arm.target_id)
+                      target_id=arm.target_id, decision_at=arm.t_end,
+                      **horizon)
+
+
+def following_decision(state: ArmState, target_id: int,
+                       sides: SideAssignment, beliefs: BeliefSet, side,
+                       palm, durations) -> tuple:
+    """(state, gating entity, delay) of the next decision gated by a
+    location after the one in ``state``, on the path where every option
+    succeeds (the task's cycle): with an object in the hand or about to be
+    grasped, the release over the container (graspObject if still to do,
+    then moveToContainer); otherwise the grasp of the next object, which
+    the arm's own rule picks from the memory as it is (the current target
+    while still on the side, else the object nearest the palm: over the
+    container after a release). The delay sums the options' mean
+    ``durations``; the entity is -1 when the memory holds none."""
+    d = np.asarray(durations, dtype=float)
+    about_to_grasp = (state.arm_position == ArmPosition.ON_OBJECT
+                      and state.hand_status == HandStatus.EMPTY)
+    if about_to_grasp or state.hand_status == HandStatus.GRASPING:
+        if state.arm_position == ArmPosition.ON_CONTAINER:
+            return _next_grasp(sides, beliefs, side, -1, d[Option.RELEASE_OBJECT],
+                               d, _container_xy(sides, beliefs, side, palm))
+        delay = d[Option.MOVE_TO_CONTAINER] + (d[Option.GRASP_OBJECT] if about_to_grasp else 0.0)
+        release = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+        container = sides.container(beliefs, side)
+        return release, (-1 if container is None else container.entity_id), delay
+    return _next_grasp(sides, beliefs, side, target_id, 0.0, d, np.asarray(palm, dtype=float)[:2])
+
+
+def _container_xy(sides, beliefs, side, palm) -> np.ndarray:
+    container = sides.container(beliefs, side)
+    return np.asarray(palm, dtype=float)[:2] if container is None else container.mean
+
+
+def _next_grasp(sides, beliefs, side, target_id, delay, durations, from_xy) -> tuple:
+    """The grasp decision on the object the arm would move to next."""
+    grasp = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
+    objects = sides.objects(beliefs, side)
+    if any(o.entity_id == target_id for o in objects):
+        entity = target_id
+    else:
+        nearest = sides.nearest_object(beliefs, side, from_xy)
+        entity = -1 if nearest is None else nearest.entity_id
+    return grasp, entity, delay + durations[Option.MOVE_TO_OBJECT]
 
 
 def gating_entity(state: ArmState, target_id: int, sides: SideAssignment,
@@ -153,8 +216,9 @@ class QmdpPolicy:
         return arm.arm_state(table_status(self._sides, beliefs, side,
                                           arm.hand_status))
 
-    def outlook(self, side, arm, beliefs) -> ArmOutlook:
-        return arm_outlook(side, arm, beliefs, self._sides)
+    def outlook(self, side, arm, beliefs, palm=None,
+                durations=OPTION_MEAN_DURATIONS) -> ArmOutlook:
+        return arm_outlook(side, arm, beliefs, self._sides, palm, durations)
 
     def choose(self, side, arm, beliefs: BeliefSet, palm):
         state = self.arm_state(side, arm, beliefs)

@@ -57,6 +57,10 @@ class ArbiterState(Immutable):
     target_counts: tuple = (0,) * len(FIXATION_TARGETS)
     """Decisions so far per kind of target (``FIXATION_TARGETS``)."""
 
+    last_visited: int = -1
+    """The loop key (``GazeChoice.loop_key``) of the last decided fixation,
+    -1 before the first: where round robin's loop continues."""
+
     def fixation_targets(self) -> dict:
         """Decisions per kind of target, the kinds that occurred."""
         return {kind: count for kind, count in
@@ -81,6 +85,9 @@ class DecisionInputs:
     """(S,) objects expected to have appeared since each search point was
     last in view: the robot knows the task's rule (the initial objects, one
     every spawn period, one after each of its placements)."""
+
+    last_visited: int = -1
+    """The loop key of the last decided fixation (``ArbiterState``)."""
 
 
 class GazeArbiter(LeafSystem):
@@ -196,7 +203,8 @@ class GazeArbiter(LeafSystem):
         inputs = DecisionInputs(
             time, arbiter.decision_count, beliefs,
             {side: port.Eval(context) for side, port in self._arms.items()},
-            gaze, eye, spawns - np.array(arbiter.search_spawns_seen))
+            gaze, eye, spawns - np.array(arbiter.search_spawns_seen),
+            arbiter.last_visited)
         start = wall_clock.perf_counter()
         decision = self._strategy.decide(inputs)
         elapsed = wall_clock.perf_counter() - start
@@ -211,7 +219,8 @@ class GazeArbiter(LeafSystem):
         counts[FIXATION_TARGETS.index(fixation_target(decision.entity_id))] \
             += 1
         arbiter = dc.replace(arbiter, decision_count=arbiter.decision_count
-                             + 1, target_counts=tuple(counts))
+                             + 1, target_counts=tuple(counts),
+                             last_visited=decision.loop_key)
         if charged == 0.0:
             return dc.replace(arbiter, command=command)
         return dc.replace(arbiter, pending=command,

@@ -10,13 +10,20 @@ search point) and plain numbers for the log.
   that entity is in the candidate's view (peripheral vision), plus the search
   value at search points covering the arm's side; gaze goes to the arm with
   the largest gain, at its best candidate.
+- ``reward_horizon``: the value of a look over every arm's next two gated
+  decisions, with the belief diffused to each and gamma**dt, summed over
+  the arms it serves, estimated without bias (common random numbers, a
+  held-out draw for the chosen candidate); see ``horizon_values``.
 - ``random``, ``round_robin``: the paper's baselines, which "randomly
   select an entity from visual memory" and "loop through the current list
   of entities in visual memory" (section III). Our choice where the paper
   is silent: the search points that cover the side of an arm whose memory
   holds nothing for it (``ArmOutlook.needs_search``) join the list, so an
   arm with no object known is not starved; with nothing in memory and no
-  such arm, the search points are the list.
+  such arm, the search points are the list. Round robin is the loop: the
+  next in the list after the last fixation, entities by id and the search
+  points after them (by index), so an entity added or removed between two
+  decisions is neither skipped nor repeated.
 - ``static``: always the table centre (the first search point), the
   baseline of a robot that never moves its eyes.
 - ``uncertainty`` (Unc): largest expected reduction of positional
@@ -43,6 +50,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 
 from gazedrake.decision import gaze_values as gv
+from gazedrake.decision import horizon_values as hv
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.observation_model import ObservationModel
@@ -65,7 +73,11 @@ class GazeProblem:
     expected to have appeared since any part of each search point's view
     was last seen (inf: never); ``new_entity_rate`` turns it into p_new
     (``gaze_values.new_entity_probability``).
-    ``discount`` is the SMDP's gamma.
+    ``discount`` is the SMDP's gamma. ``diffusion_std`` and
+    ``unseen_interval`` are the memory's unseen-diffusion rule (for
+    ``reward_horizon``). ``last_visited`` is the loop key
+    (``loop_key``) of the last fixation, for ``round_robin``; -1 before the
+    first.
     """
 
     time: float
@@ -87,6 +99,9 @@ class GazeProblem:
     fixation_cycle_time: float = 0.75
     discount: float = 0.9
     decision_count: int = 0
+    diffusion_std: float = 0.01
+    unseen_interval: float = 3.0
+    last_visited: int = -1
 
     def __post_init__(self) -> None:
         normalised = {
@@ -157,13 +172,30 @@ class GazeProblem:
         return gv.new_entity_probability(self.search_staleness, self.new_entity_rate)
 
 
+SEARCH_LOOP_START = 1_000_000_000
+"""Loop key of the first search point: the search points follow every entity."""
+
+
+def loop_key(entity_id: int, search_index: int) -> int:
+    """Place of a fixation in round robin's loop: an entity by its id, the
+    k-th search point after every entity, at ``SEARCH_LOOP_START`` + k."""
+    return int(entity_id) if entity_id >= 0 else SEARCH_LOOP_START + int(search_index)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class GazeChoice:
-    """Where to look (``point`` (3,)), for which entity (-1: search) and why."""
+    """Where to look (``point`` (3,)), for which entity (-1: search) and
+    why; ``search_index`` is the search point's index (-1 for an entity)."""
 
     point: np.ndarray
     entity_id: int
     values: dict
+    search_index: int = -1
+
+    @property
+    def loop_key(self) -> int:
+        """This fixation's place in round robin's loop (``loop_key``)."""
+        return loop_key(self.entity_id, self.search_index)
 
 
 Imagination = Callable[[GazeProblem, ArmOutlook, EntityBelief, float], np.ndarray]
@@ -210,7 +242,9 @@ def _arm_gain(problem: GazeProblem, arm: ArmOutlook, imagine: Imagination) -> gv
 
 def _choice(problem: GazeProblem, candidate: int, values: dict) -> GazeChoice:
     values = {"time": float(problem.time), "candidate": int(candidate), **values}
-    return GazeChoice(problem.candidates[candidate].copy(), int(problem.candidate_ids[candidate]), values)
+    search_index = candidate - len(problem.beliefs) if candidate >= len(problem.beliefs) else -1
+    return GazeChoice(problem.candidates[candidate].copy(), int(problem.candidate_ids[candidate]), values,
+                      int(search_index))
 
 
 def _check_candidates(problem: GazeProblem) -> int:
@@ -310,13 +344,20 @@ class RandomStrategy:
 
 
 class RoundRobinStrategy:
-    """``memory_candidates`` (entities in id order) in turn, by decision count."""
+    """The paper's loop through the entities in memory: the first of
+    ``memory_candidates`` whose loop key (``loop_key``: entities by id, the
+    search points after them in a fixed order) follows the last fixation's
+    (``GazeProblem.last_visited``), wrapping around. What was added or
+    removed since is neither skipped nor repeated."""
 
     deliberates = False
 
     def decide(self, problem: GazeProblem) -> GazeChoice:
         candidates = memory_candidates(problem)
-        candidate = int(candidates[problem.decision_count % candidates.size])
+        n_entities = len(problem.beliefs)
+        keys = np.array([loop_key(problem.candidate_ids[c], c - n_entities) for c in candidates])
+        later = np.flatnonzero(keys > problem.last_visited)
+        candidate = int(candidates[later[np.argmin(keys[later])]] if later.size else candidates[np.argmin(keys)])
         return _choice(problem, candidate, {"strategy": "round_robin"})
 
 
@@ -362,8 +403,45 @@ class UncertaintyStrategy:
                        {"strategy": "uncertainty", "reductions": [float(r) for r in reductions]})
 
 
+class HorizonRewardStrategy:
+    """``reward_horizon``: the value of a look over both arms' next two gated
+    decisions, diffused and discounted, estimated without bias
+    (``horizon_values``); the best search point when no look has value,
+    the stalest when nothing has."""
+
+    name = "reward_horizon"
+    deliberates = True
+
+    def __init__(self, min_gain: float = DEFAULT_MIN_GAIN):
+        self.min_gain = min_gain
+
+    def decide(self, problem: GazeProblem) -> GazeChoice:
+        n_candidates = _check_candidates(problem)
+        n_entities = len(problem.beliefs)
+        diffusion = hv.Diffusion(problem.diffusion_std, problem.unseen_interval, problem.fixation_cycle_time)
+        decisions = [d for arm in problem.arms
+                     for d in hv.gated_decisions(arm, problem.time, problem.fixation_cycle_time)
+                     if d.entity_id in problem.entity_ids]
+        search = np.concatenate([np.zeros(n_entities), hv.search_values(problem)])
+        selection = hv.look_values(problem, decisions, np.arange(n_candidates), diffusion)
+        best = int(np.argmax(selection + search))
+        look = float(hv.look_values(problem, decisions, np.array([best]), diffusion)[0])
+        best_search = int(np.argmax(search))
+        log = {"strategy": self.name, "look_value": look, "search_value": float(search[best]),
+               "selection_values": [float(v) for v in selection],
+               "decisions": [[d.side, d.entity_id, float(d.delay)] for d in decisions]}
+        if look + search[best] > self.min_gain and look + search[best] >= search[best_search]:
+            basis = "value" if look > self.min_gain else "search"
+            return _choice(problem, best, {**log, "basis": basis})
+        if search[best_search] > self.min_gain:
+            return _choice(problem, best_search, {**log, "basis": "search"})
+        fallback = _stalest_search(problem) if problem.search_points.shape[0] else best
+        return _choice(problem, fallback, {**log, "basis": "fallback"})
+
+
 STRATEGIES = {
     "reward": RewardStrategy,
+    "reward_horizon": HorizonRewardStrategy,
     "random": RandomStrategy,
     "round_robin": RoundRobinStrategy,
     "uncertainty": UncertaintyStrategy,

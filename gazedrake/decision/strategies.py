@@ -71,6 +71,9 @@ class ProblemSettings:
     n_observations: int
     fixation_cycle_time: float
     discount: float
+    diffusion_std: float = 0.01
+    unseen_interval: float = 3.0
+    """The memory's unseen-diffusion rule (``perception``)."""
 
 
 class ProblemStrategy:
@@ -101,7 +104,9 @@ class ProblemStrategy:
             fov_y_deg=s.fov_y_deg, aspect=s.aspect,
             sensitivity=s.sensitivity, n_observations=s.n_observations,
             fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
-            decision_count=inputs.decision_count)
+            decision_count=inputs.decision_count,
+            diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval,
+            last_visited=inputs.last_visited)
 
     def decide(self, inputs: DecisionInputs) -> GazeChoice:
         return self._strategy.decide(self.problem(inputs))

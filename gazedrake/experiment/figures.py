@@ -21,7 +21,7 @@ def _colours(conditions):
     fixed = {"reward": palette[0], "random": palette[1],
              "round_robin": palette[2], "uncertainty": palette[4],
              "reward_uncertainty": palette[5],
-             "full_information": palette[6], ORACLE_CONDITION: (0.45,) * 3,
+             "full_information": palette[6], "reward_horizon": palette[9], ORACLE_CONDITION: (0.45,) * 3,
              "arm_targets": palette[8]}
     return {c: fixed.get(c, palette[(i + 3) % 10])
             for i, c in enumerate(conditions)}

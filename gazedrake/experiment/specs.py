@@ -148,7 +148,7 @@ class ConditionGrid:
                     MAP_FACTOR, map_level(fov, noise))]
 
 
-FIG5_STRATEGIES = ("reward", "random", "round_robin", "static",
+FIG5_STRATEGIES = ("reward", "reward_horizon", "random", "round_robin", "static",
                    "uncertainty", "reward_uncertainty", "full_information")
 """The gaze strategies of the Fig. 5 study, those the scenario offers: the
 paper's three, a static gaze on the table centre (the control that shows
