@@ -112,7 +112,21 @@ def _check_arguments(args):
                             "pressed: it needs a terminal on stdin")
 
 
-def _print_summary(scenario, summary, wall_time):
+def _look_bases(log) -> str:
+    """How many decisions had each basis (reward_horizon's ``basis``: value,
+    search, fallback; reward's ``fallback``), or "" when none is logged."""
+    values = log.values("decision", "values")
+    bases = [v["basis"] for v in values if "basis" in v]
+    if not bases:
+        bases = ["fallback" if v["fallback"] else "value" for v in values if "fallback" in v]
+    if not bases:
+        return ""
+    counts = {basis: bases.count(basis) for basis in ("value", "search", "fallback")}
+    return (", ".join(f"{basis} {count}" for basis, count in counts.items() if count)
+            + f"; no-value fallback {counts['fallback'] / len(bases):.0%} of {len(bases)}")
+
+
+def _print_summary(scenario, summary, wall_time, log):
     ratio = summary["duration"] / wall_time if wall_time > 0 else 0.0
     print(f"strategy:        {scenario.arbiter.strategy} (perception "
           f"{scenario.perception.mode}, policy {scenario.policy.name}, "
@@ -131,6 +145,9 @@ def _print_summary(scenario, summary, wall_time):
     print(f"fixations:       {summary['fixations']} ({where})")
     print(f"decision time:   median {summary['median_decision_time'] * 1e3:.1f}"
           f" ms, mean {summary['mean_decision_time'] * 1e3:.1f} ms")
+    bases = _look_bases(log)
+    if bases:
+        print(f"look basis:      {bases}")
     print(f"wall time:       {wall_time:.1f} s for {summary['duration']:.0f}"
           f" simulated s ({ratio:.0f}x real time)")
 
@@ -155,7 +172,7 @@ def _run(args, scenario):
                       progress=lambda t: bar.update(t - bar.n))
     wall_time = time.perf_counter() - start
     bar.close()
-    _print_summary(scenario, result.summary, wall_time)
+    _print_summary(scenario, result.summary, wall_time, result.log)
     log_path = args.output / "trial_log.jsonl"
     result.log.write(log_path, summary=result.summary,
                              scenario=ScenarioToYaml(scenario))
