@@ -77,8 +77,8 @@ def _gains(q, model, belief, fixations, seed, sigmas=(0.0, 0.0), n=20, state=TO_
 def test_a_look_that_cannot_change_the_decision_is_worth_exactly_zero(q, model):
     tight = _belief(5, (0.4, -0.15), 0.0005)   # every particle within 2 mm: p = 1 whatever is seen
     fixations = np.array([tight.position3, [0.45, 0.0, 0.0], [0.4, -0.25, 0.0]])
-    for seed in range(20):
-        np.testing.assert_array_equal(_gains(q, model, tight, fixations, seed), 0.0)
+    for seed in range(20):   # zero up to the rounding of the weights' sums
+        np.testing.assert_allclose(_gains(q, model, tight, fixations, seed), 0.0, atol=1e-9)
 
 
 def test_one_candidates_gain_is_unbiased_for_the_papers_v_p_minus_v_o(q, model):

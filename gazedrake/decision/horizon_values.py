@@ -91,7 +91,7 @@ import math
 import numpy as np
 
 from gazedrake.decision import gaze_values as gv
-from gazedrake.decision.qmdp import option_values
+from gazedrake.decision.qmdp import as_success_model, option_values
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.particle_filter import EntityBelief
 from gazedrake.task_model import ArmState
@@ -168,16 +168,15 @@ def decision_gains(
     noise = rng.standard_normal(particles.shape)
     without = particles + sigmas[0] * noise
     aim = prior @ without
-    p_bar = gv.imagined_location_probability(
-        gv.ImaginedBeliefs(without, prior[None, None], aim[None, None]), success, belief.kind)[0, 0]
+    success_without = as_success_model(success).probability(without - aim, belief.kind)   # per particle (P,)
+    p_bar = float(np.clip(prior @ success_without, 0.0, 1.0))
     chosen = int(np.argmax(option_values(q, decision.state, p_bar)))
     observations = gv.imaginary_observations(belief, fixations, model, n_observations, rng)
     imagined = gv.imagined_beliefs(belief, fixations, observations, model)
     after = imagined.particles + sigmas[1] * noise
     look = gv.ImaginedBeliefs(after, imagined.weights, imagined.weights @ after.astype(np.float32))
     p_look = gv.imagined_location_probability(look, success, belief.kind)
-    same_event = gv.ImaginedBeliefs(without, imagined.weights, np.broadcast_to(aim, imagined.means.shape))
-    p_same_event = gv.imagined_location_probability(same_event, success, belief.kind)
+    p_same_event = np.clip(np.einsum("cmp,p->cm", imagined.weights, success_without), 0.0, 1.0)
     with_look = gv.best_value(q, decision.state, p_look)
     without_look = option_values(q, decision.state, p_same_event)[..., chosen]
     return (with_look - without_look).mean(axis=-1)
