@@ -113,8 +113,9 @@ def test_decisions_a_look_comes_too_late_for_are_not_valued():
     arm = ArmOutlook("right", TO_GRASP, 5, decision_at=NOW + 0.5, then_state=TO_RELEASE, then_entity_id=0,
                      then_at=NOW + 6.6)
     assert [(d.entity_id, d.delay) for d in hv.gated_decisions(arm, NOW, 0.75)] == [(0, pytest.approx(6.6))]
-    idle = dc.replace(arm, decision_at=NOW - 3.0)   # an idle arm decides again when the memory changes
-    assert [d.delay for d in hv.gated_decisions(idle, NOW, 0.75)] == [0.75, pytest.approx(6.6)]
+    # an idle arm decides again when the memory changes, and the decision after follows that one
+    idle = dc.replace(arm, decision_at=NOW - 3.0, then_at=NOW - 3.0 + 6.12)
+    assert [d.delay for d in hv.gated_decisions(idle, NOW, 0.75)] == [0.75, pytest.approx(0.75 + 6.12)]
 
 
 # --- the strategy -------------------------------------------------------------------------------------

@@ -112,17 +112,18 @@ class GatedDecision:
 
 def gated_decisions(arm: ArmOutlook, now: float, look_delay: float) -> list[GatedDecision]:
     """The arm's next decision (if gated) and the gated one after it that a
-    look read ``look_delay`` from now can still inform (module docstring)."""
+    look read ``look_delay`` from now can still inform (module docstring).
+    An idle arm (``decision_at`` not after now) decides again when the
+    image is read, and the decision after follows that one."""
+    until_next = arm.decision_at - now
+    if until_next <= 0.0:
+        until_next = look_delay
     decisions = []
-    if arm.entity_id >= 0:
-        delay = arm.decision_at - now
-        if delay <= 0.0:
-            decisions.append(GatedDecision(arm.side, arm.state, arm.entity_id, look_delay))
-        elif delay >= look_delay:
-            decisions.append(GatedDecision(arm.side, arm.state, arm.entity_id, delay))
+    if arm.entity_id >= 0 and until_next >= look_delay:
+        decisions.append(GatedDecision(arm.side, arm.state, arm.entity_id, until_next))
     if arm.then_entity_id >= 0 and arm.then_state is not None:
-        delay = max(arm.then_at - now, look_delay)
-        decisions.append(GatedDecision(arm.side, arm.then_state, arm.then_entity_id, delay))
+        delay = until_next + arm.then_at - arm.decision_at
+        decisions.append(GatedDecision(arm.side, arm.then_state, arm.then_entity_id, max(delay, look_delay)))
     return decisions
 
 
