@@ -186,7 +186,7 @@ def test_one_strategy_registry_names_builds_and_flags_every_strategy():
     classes = {**STRATEGIES, **SCRIPTED_STRATEGIES}
     assert tuple(classes) == STRATEGY_NAMES
     assert {n for n, c in classes.items() if c.deliberates} == {
-        "reward", "reward_uncertainty", "full_information", "uncertainty"}
+        "reward", "reward_horizon", "reward_uncertainty", "full_information", "uncertainty"}
     for name in STRATEGY_NAMES:
         scenario = Scenario()
         scenario.arbiter.strategy = name
