@@ -166,7 +166,7 @@ def test_the_fovea_is_worth_more_than_the_periphery(q, model):
 @given(st.floats(0.002, 0.04), st.floats(0.3, 0.6), st.floats(-0.3, 0.3), st.integers(0, 2**31))
 def test_a_look_at_the_target_never_loses_value(q, model, spread, x, y, seed):
     """E_omega[max_o V(p_omega)] >= max_o V(p) (value of information is not negative), up to
-    the Monte Carlo noise of 20 observations and float32 weights: 1e-3 reward units (the
+    the Monte Carlo noise of 20 observations: 1e-3 reward units (the
     worst seen over 600 seeded draws was -2.5e-4)."""
     b = _belief(spread, centre=(x, y), seed=seed % 1000)
     current = gv.current_value(q, GRASPER, b, SENSITIVITY)
@@ -225,15 +225,6 @@ def test_search_value_only_for_arms_that_need_search(q):
     partial = np.array([True, True, False, True, False])
     missed = gv.search_value(q, SEARCHER, staleness, partial, gv.NEW_OBJECT_RATE, CYCLE, GAMMA)
     assert missed[2] == 0.0 and missed[4] == 0.0 and missed[3] == searching[3]
-
-
-def test_shifted_wrap_equals_numpy_mod_bit_for_bit():
-    rng = np.random.default_rng(11)
-    two_pi = 2.0 * np.pi
-    angles = np.concatenate([rng.uniform(-np.pi, 3.0 * np.pi, 200_000),
-                             [0.0, np.pi, two_pi, np.nextafter(two_pi, 0.0), np.nextafter(two_pi, 7.0),
-                              np.nextafter(0.0, 1.0), np.nextafter(0.0, -1.0), np.nextafter(-np.pi, 0.0)]])
-    np.testing.assert_array_equal(gv._wrap_shifted(angles).view(np.int64), np.mod(angles, two_pi).view(np.int64))
 
 
 def test_broadcast_cells_equal_the_cells_of_the_broadcast_rows(model):

@@ -78,9 +78,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from gazedrake.decision import imagination_kernels as kernels
 from gazedrake.decision.qmdp import SuccessModel, as_success_model, location_probability, option_values
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.observation_model import ObservationModel, spherical_features
+from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief, repeat_weight
 from gazedrake.perception.triangulation import pose_keys
 from gazedrake.task_model import ArmState, TableStatus
@@ -149,14 +150,29 @@ def imaginary_observations(
     """M imaginary estimates of the entity per fixation, shape (C, M, 2).
 
     Each picks a particle by weight and draws from the model's Gaussian at
-    (fixation, that particle at the belief's height).
+    (fixation, that particle at the belief's height), as ``model.sample``
+    does (the same draws from ``rng``, the same values).
     """
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
-    n_fixations = fixations.shape[0]
+    return _sample_observations(belief, _particle_cells(belief, fixations, model), model, n_observations, rng)
+
+
+def _particle_cells(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
+    """Model cell (C, P) of every (fixation, particle at the belief's height)."""
+    positions = np.column_stack([belief.particles, np.full(belief.particles.shape[0], belief.height)])
+    return pair_cells(model, fixations, positions)
+
+
+def _sample_observations(belief: EntityBelief, cells: np.ndarray, model: ObservationModel, n_observations: int,
+                         rng: np.random.Generator) -> np.ndarray:
+    """``imaginary_observations`` given the cells (C, P) of every (fixation, particle)."""
+    n_fixations = cells.shape[0]
     picks = _draw_particles(belief.weights, (n_fixations, n_observations), rng)
     xy = belief.particles[picks.ravel()]
-    positions = np.column_stack([xy, np.full(xy.shape[0], belief.height)])
-    samples = model.sample(np.repeat(fixations, n_observations, axis=0), positions, rng)
+    rows = np.take_along_axis(cells, picks, axis=1).ravel()
+    mx, my, l11, l21, l22, _ = model._table.take(rows, axis=0).T
+    z0, z1 = rng.standard_normal((2, mx.size))
+    samples = np.column_stack([xy[:, 0] + mx + l11 * z0, xy[:, 1] + my + l21 * z0 + l22 * z1])
     return samples.reshape(n_fixations, n_observations, 2)
 
 
@@ -183,13 +199,26 @@ def _cell_precisions(model: ObservationModel) -> np.ndarray:
     return table
 
 
-def _wrap_shifted(angle: np.ndarray) -> np.ndarray:
-    """``np.mod(angle, 2 pi)`` for angles in (-pi, 3 pi), bit for bit: there
-    fmod is the identity or an exact subtraction of 2 pi, and a negative
-    angle gets 2 pi added as ``np.mod`` adds it (``angle`` is never -0,
-    being a sum with pi), at a third of the cost."""
-    two_pi = 2.0 * np.pi
-    return np.where(angle < 0.0, angle + two_pi, np.where(angle >= two_pi, angle - two_pi, angle))
+@functools.lru_cache(maxsize=8)
+def _packed_edges(model: ObservationModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The model's interior bin edges one feature after another, where each
+    feature's start, and the C-order stride of each feature's bin (the form
+    ``imagination_kernels.pair_cells`` takes)."""
+    interior = [edges[1:-1] for edges in model.bin_edges]
+    offsets = np.concatenate([[0], np.cumsum([e.size for e in interior])]).astype(np.intp)
+    strides = np.cumprod((model.shape[1:] + (1,))[::-1])[::-1].astype(np.intp)
+    return np.concatenate(interior).astype(float), offsets, strides
+
+
+def _directions(eye: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Azimuth, elevation and distance (N,) of ``points`` (N, 3) from ``eye``:
+    ``spherical_features``' theta_o, phi_o and r_o against a level gaze
+    straight ahead (theta_g = phi_g = 0), with the same operations, so the
+    same bits."""
+    ox, oy, oz = (np.atleast_2d(points) - eye).T
+    with np.errstate(over="ignore", invalid="ignore"):
+        horizontal = np.sqrt(ox * ox + oy * oy)
+        return np.arctan2(oy, ox), np.arctan2(oz, horizontal), np.sqrt(horizontal * horizontal + oz * oz)
 
 
 def pair_cells(model: ObservationModel, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -200,26 +229,15 @@ def pair_cells(model: ObservationModel, fixations: np.ndarray, positions: np.nda
     the wrapped difference of the entity's and the gaze's azimuths and phi_o
     the difference of their elevations (``spherical_features``). Azimuth and
     elevation come from ``spherical_features`` against a level gaze straight
-    ahead, whose theta_g = phi_g = 0.
+    ahead, whose theta_g = phi_g = 0 (``_directions``); the C x P binning is
+    one compiled loop.
     """
-    ahead = model.eye_position + np.array([1.0, 0.0, 0.0])
-    gaze = spherical_features(model.eye_position, ahead, fixations)
-    entity = spherical_features(model.eye_position, ahead, positions)
-    theta_g, phi_g = gaze[:, 2:3], gaze[:, 3:4]
-    theta_o = _wrap_shifted(entity[:, 2] - theta_g + np.pi) - np.pi
-    theta_o[theta_o == -np.pi] = np.pi
-    return model.broadcast_cells([theta_g, phi_g, theta_o, entity[:, 3] - phi_g, entity[:, 4]])
-
-
-def _observation_coefficients(
-    model: ObservationModel, fixations: np.ndarray, particles: np.ndarray, height: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per (fixation, particle) Gaussian of the observation: predicted mean (C, P, 2),
-    precision entries (3, C, P) as xx, xy, yy, and log det of the covariance (C, P)."""
-    positions = np.column_stack([particles, np.full(particles.shape[0], height)])
-    table = _cell_precisions(model).take(pair_cells(model, fixations, positions), axis=0)
-    predicted = particles[None] + table[..., :2]
-    return predicted, np.moveaxis(table[..., 2:5], -1, 0), table[..., 5]
+    gaze_theta, gaze_phi, _ = _directions(model.eye_position, fixations)
+    entity_theta, entity_phi, entity_r = _directions(model.eye_position, positions)
+    if not all(np.all(np.isfinite(a)) for a in (gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r)):
+        raise ValueError("features must be finite")
+    interior, offsets, strides = _packed_edges(model)
+    return kernels.pair_cells(gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r, interior, offsets, strides)
 
 
 def repeat_weights(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
@@ -227,9 +245,11 @@ def repeat_weights(belief: EntityBelief, fixations: np.ndarray, model: Observati
     (``particle_filter.repeat_weight``), the shared fraction taken at the
     belief mean."""
     sightings = dict(belief.pose_sightings)
-    repeats = [sightings.get(key, 0) + 1 for key in pose_keys(fixations).tolist()]
+    repeats = np.array([sightings.get(key, 0) + 1 for key in pose_keys(fixations).tolist()])
+    if not sightings or np.all(repeats <= 1):
+        return np.ones(repeats.size)  # a first sighting weighs 1 whatever the shared fraction
     at_mean = np.broadcast_to(belief.position3, fixations.shape)
-    return repeat_weight(np.array(repeats), model.shared_fraction(fixations, at_mean))
+    return repeat_weight(repeats, model.shared_fraction(fixations, at_mean))
 
 
 def imagined_beliefs(
@@ -239,66 +259,54 @@ def imagined_beliefs(
 
     weight(g, omega) ∝ weight(g) * N(omega; g + cell mean, cell cov), the cell
     looked up at (fixation, g) as in ``ObservationModel.log_likelihood``. The
-    log-posterior is a quadratic in omega, so all (C, M, P) terms come from
-    one batched product of observation features (C, M, 6) and per-particle
-    coefficients (C, 6, P); coordinates are centred on the belief mean to
-    keep that expansion well conditioned. Normalisation subtracts the row
-    maximum in log space. The (C, M, P) stage runs in float32: its rounding
-    (about 1e-4 in a log-weight) is far below the Monte Carlo noise of M
-    observations, and it halves the cost of a decision. Every imaginary
-    observation is drawn from one of the particles, so some particle always
-    explains it (reweight's re-seed case does not arise). As in the
-    memory, the likelihood of a look from a pose the entity was already
-    seen from is weighted by ``particle_filter.repeat_weight``.
+    log weights come from one compiled loop over (C, M, P)
+    (``imagination_kernels.log_posteriors``), each row shifted so that its
+    maximum is 0, then one numpy ``exp`` and a compiled normalisation that
+    also gives the means; all in float64. Every imaginary observation is
+    drawn from one of the particles, so some particle always explains it
+    (reweight's re-seed case does not arise). As in the memory, the
+    likelihood of a look from a pose the entity was already seen from is
+    weighted by ``particle_filter.repeat_weight``.
     """
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
+    return _posteriors(belief, fixations, np.asarray(observations, dtype=float), model,
+                       _particle_cells(belief, fixations, model))
+
+
+def _posteriors(belief: EntityBelief, fixations: np.ndarray, observations: np.ndarray, model: ObservationModel,
+                cells: np.ndarray) -> ImaginedBeliefs:
+    """``imagined_beliefs`` given the cells (C, P) of every (fixation, particle)."""
     keep = belief.weights > 0
-    origin = belief.mean
-    particles = belief.particles[keep]
-    predicted, (lxx, lxy, lyy), log_det = _observation_coefficients(model, fixations, particles, belief.height)
-    predicted = predicted - origin
-    repeat = repeat_weights(belief, fixations, model)[:, None]
-    lxx, lxy, lyy = repeat * lxx, repeat * lxy, repeat * lyy
-    lin_x = lxx * predicted[..., 0] + lxy * predicted[..., 1]
-    lin_y = lxy * predicted[..., 0] + lyy * predicted[..., 1]
-    constant = (-0.5 * (predicted[..., 0] * lin_x + predicted[..., 1] * lin_y) - 0.5 * repeat * log_det
-                + np.log(belief.weights[keep]))
-    coefficients = np.stack([-0.5 * lxx, -lxy, -0.5 * lyy, lin_x, lin_y, constant], axis=1)
-    ox, oy = np.moveaxis(np.asarray(observations, dtype=float) - origin, -1, 0)
-    features = np.stack([ox * ox, ox * oy, oy * oy, ox, oy, np.ones_like(ox)], axis=-1)
-    weights = features.astype(np.float32) @ coefficients.astype(np.float32)
-    weights -= weights.max(axis=-1, keepdims=True)
+    particles = np.ascontiguousarray(belief.particles[keep], dtype=float)
+    if not keep.all():
+        cells = np.ascontiguousarray(cells[:, keep])
+    repeat = np.asarray(repeat_weights(belief, fixations, model), dtype=float)
+    weights = np.empty(observations.shape[:2] + (particles.shape[0],))
+    kernels.log_posteriors(np.ascontiguousarray(observations[..., 0]), np.ascontiguousarray(observations[..., 1]),
+                           cells, _cell_precisions(model), particles, repeat, np.log(belief.weights[keep]), weights)
     np.exp(weights, out=weights)
-    weights /= weights.sum(axis=-1, keepdims=True)
-    means = weights @ (particles - origin).astype(np.float32) + origin
+    means = np.empty(observations.shape)
+    kernels.normalise_and_mean(weights, particles, means)
     return ImaginedBeliefs(particles, weights, means)
 
 
 def imagined_location_probability(imagined: ImaginedBeliefs, sensitivity: float | SuccessModel,
                                   kind: str = "object") -> np.ndarray:
-    """p_omega (C, M): posterior success probability of an option aimed at each posterior mean.
-
-    For objects, squared distances come from one product of (C, M, 4)
-    posterior-mean features and (4, P) particle features, centred for
-    conditioning.
-    """
+    """p_omega (C, M): posterior success probability of an option aimed at each posterior mean
+    (``SuccessModel.probability`` of every particle's offset from the mean,
+    weighted by the posterior), one compiled loop
+    (``imagination_kernels.success_masses``)."""
     success = as_success_model(sensitivity)
-    if kind == "container":
-        # One broadcast subtraction of contiguous per-axis copies: (2, C, M, P).
-        per_axis_particles = np.ascontiguousarray(imagined.particles.T)[:, None, None, :]
-        per_axis_means = np.ascontiguousarray(np.moveaxis(imagined.means, -1, 0))[..., None]
-        dx, dy = per_axis_particles - per_axis_means
-        return np.clip(np.einsum("cmp,cmp->cm", imagined.weights, success.release_probability_xy(dx, dy)), 0.0, 1.0)
-    origin = imagined.particles.mean(axis=0)
-    particles = imagined.particles - origin
-    means = imagined.means - origin
-    mean_features = np.concatenate(
-        [-2.0 * means, np.einsum("cmi,cmi->cm", means, means)[..., None], np.ones(means.shape[:-1] + (1,))],
-        axis=-1)
-    squared_norms = np.einsum("pi,pi->p", particles, particles)
-    particle_features = np.vstack([particles.T, np.ones(len(particles)), squared_norms])
-    within = success.grasp_probability(mean_features @ particle_features)
-    return np.clip(np.einsum("cmp,cmp->cm", imagined.weights, within), 0.0, 1.0)
+    if success.reach_error_std > 0.0 and kind != "container":
+        grid, probability = success._radial_table
+        slopes = success._radial_slopes
+    else:
+        grid = probability = slopes = np.zeros(2)
+    code = kernels.KIND_CONTAINER if kind == "container" else kernels.KIND_OBJECT
+    return kernels.success_masses(
+        np.ascontiguousarray(imagined.weights, dtype=float), np.ascontiguousarray(imagined.particles, dtype=float),
+        np.ascontiguousarray(imagined.means, dtype=float), code, float(success.sensitivity),
+        float(success.reach_error_std), float(success.container_half_size), grid, probability, slopes)
 
 
 def imagined_trace(imagined: ImaginedBeliefs) -> np.ndarray:
@@ -314,8 +322,10 @@ def _imagine_at(
     belief: EntityBelief, fixations: np.ndarray, model: ObservationModel, n_observations: int,
     rng: np.random.Generator,
 ) -> ImaginedBeliefs:
-    observations = imaginary_observations(belief, fixations, model, n_observations, rng)
-    return imagined_beliefs(belief, fixations, observations, model)
+    """Imaginary observations at ``fixations`` and the posteriors they give, the cells looked up once."""
+    cells = _particle_cells(belief, fixations, model)
+    observations = _sample_observations(belief, cells, model, n_observations, rng)
+    return _posteriors(belief, fixations, observations, model, cells)
 
 
 def fixation_values(

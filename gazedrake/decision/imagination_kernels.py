@@ -1,0 +1,254 @@
+"""Compiled inner loops of the imagined posteriors (``gaze_values``, eq. 8).
+
+A reward decision weighs, per arm, C candidate fixations x M imaginary
+observations x P particles (about 10 x 20 x 500). As numpy expressions these
+are some forty calls per arm on arrays of a few hundred to a hundred thousand
+elements, each a full pass over memory plus the interpreter's dispatch; here
+each stage is one loop nest that keeps a particle row in cache. All
+arithmetic is float64. The exponential stays a numpy call between the log
+weights and the normalisation, because numpy's vectorised ``exp`` is many
+times faster than the scalar one a compiled loop calls.
+
+Every kernel is checked against the plain numpy expression it replaces in
+``tests/test_imagination_kernels.py`` (to 1e-12, random inputs and edge
+cases). The functions are plain numba ``njit`` functions compiled once and
+cached on disk (``cache=True``), so a fresh process loads them without
+compiling.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+KIND_OBJECT, KIND_CONTAINER = 0, 1
+"""``kind`` codes of :func:`success_masses`."""
+
+_NDTR_SATURATION = 8.5
+"""|z| beyond which ``ndtr(z)`` is 1.0 or 0.0 to within 1e-17 (see ``_box_axis_probability``)."""
+
+
+_FAST = {"reassoc", "contract", "nsz", "arcp"}
+"""LLVM flags that let the sums over particles vectorise (the order of
+addition changes, by a few units in the last place; no NaN or infinity
+assumptions, so a -inf log weight still works)."""
+
+
+@numba.njit(cache=True)
+def _bin(value, interior_edges, start, stop):
+    """Number of the interior edges ``interior_edges[start:stop]`` at or below ``value``."""
+    count = 0
+    for e in range(start, stop):
+        if value >= interior_edges[e]:
+            count += 1
+    return count
+
+
+@numba.njit(cache=True)
+def pair_cells(gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r, interior_edges, edge_offsets, strides):
+    """Flat model cell (C, P) of every (gaze, entity) pair from the gazes'
+    azimuth and elevation (C,) and the entities' azimuth, elevation and
+    distance (P,), all seen from the eye against a level gaze straight ahead.
+
+    The five features are the gaze's own (theta_g, phi_g), the wrapped
+    difference of azimuths, the difference of elevations and the distance,
+    computed with the same operations as ``gaze_values.pair_cells`` did in
+    numpy (so the cells are the same). ``interior_edges`` holds the interior
+    bin edges of the five features one after another, feature k's from
+    ``edge_offsets[k]`` to ``edge_offsets[k + 1]``; a value's bin is the
+    number of interior edges at or below it; ``strides`` (5,) turn bins into
+    the flat C-order cell.
+    """
+    n_gaze, n_entity = gaze_theta.size, entity_theta.size
+    cells = np.empty((n_gaze, n_entity), dtype=np.intp)
+    two_pi = 2.0 * np.pi
+    distance_part = np.empty(n_entity, dtype=np.intp)
+    for p in range(n_entity):
+        distance_part[p] = strides[4] * _bin(entity_r[p], interior_edges, edge_offsets[4], edge_offsets[5])
+    for c in range(n_gaze):
+        gaze_part = (strides[0] * _bin(gaze_theta[c], interior_edges, edge_offsets[0], edge_offsets[1])
+                     + strides[1] * _bin(gaze_phi[c], interior_edges, edge_offsets[1], edge_offsets[2]))
+        for p in range(n_entity):
+            shifted = entity_theta[p] - gaze_theta[c] + np.pi
+            if shifted < 0.0:
+                shifted = shifted + two_pi
+            elif shifted >= two_pi:
+                shifted = shifted - two_pi
+            theta = shifted - np.pi
+            if theta == -np.pi:
+                theta = np.pi
+            phi = entity_phi[p] - gaze_phi[c]
+            cells[c, p] = (gaze_part + distance_part[p]
+                           + strides[2] * _bin(theta, interior_edges, edge_offsets[2], edge_offsets[3])
+                           + strides[3] * _bin(phi, interior_edges, edge_offsets[3], edge_offsets[4]))
+    return cells
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def log_posteriors(observations_x, observations_y, cells, cell_table, particles, repeat, log_prior, out):
+    """Log posterior weights (C, M, P) into ``out``, each row shifted so its maximum is 0.
+
+    ``observations_x/y`` (C, M) and ``particles`` (P, 2) are table
+    coordinates; ``cells`` (C, P) the model cell of each (fixation,
+    particle); ``cell_table`` rows are (error mean x, y, precision xx, xy,
+    yy, log det cov); ``repeat`` (C,) the repeat weight of each fixation;
+    ``log_prior`` (P,) the log prior weights. The log weight of particle g
+    after observation omega at fixation c is
+
+        log prior(g) + repeat * (-0.5 (omega - mu)^T Lambda (omega - mu) - 0.5 log det cov),
+
+    mu = g + cell mean, Lambda the cell precision: the log of
+    ``weight(g) * N(omega; mu, cov) ** repeat`` up to a constant per row.
+    """
+    n_fixations, n_observations = observations_x.shape
+    n_particles = particles.shape[0]
+    mu_x = np.empty(n_particles)
+    mu_y = np.empty(n_particles)
+    lxx = np.empty(n_particles)
+    lxy = np.empty(n_particles)
+    lyy = np.empty(n_particles)
+    offset = np.empty(n_particles)
+    for c in range(n_fixations):
+        for p in range(n_particles):
+            row = cells[c, p]
+            mu_x[p] = particles[p, 0] + cell_table[row, 0]
+            mu_y[p] = particles[p, 1] + cell_table[row, 1]
+            lxx[p] = repeat[c] * cell_table[row, 2]
+            lxy[p] = repeat[c] * cell_table[row, 3]
+            lyy[p] = repeat[c] * cell_table[row, 4]
+            offset[p] = log_prior[p] - 0.5 * repeat[c] * cell_table[row, 5]
+        for m in range(n_observations):
+            ox, oy = observations_x[c, m], observations_y[c, m]
+            row = out[c, m]
+            for p in range(n_particles):
+                dx = ox - mu_x[p]
+                dy = oy - mu_y[p]
+                row[p] = offset[p] - 0.5 * (lxx[p] * dx * dx + 2.0 * lxy[p] * dx * dy + lyy[p] * dy * dy)
+            row_max = row[0]
+            for p in range(1, n_particles):
+                row_max = max(row_max, row[p])
+            for p in range(n_particles):
+                row[p] -= row_max
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def normalise_and_mean(weights, particles, means):
+    """Scale each row of ``weights`` (C, M, P) to sum 1, in place, and write
+    the posterior means (C, M, 2) of ``particles`` (P, 2) into ``means``."""
+    n_fixations, n_observations, n_particles = weights.shape
+    particles_x = np.ascontiguousarray(particles[:, 0])
+    particles_y = np.ascontiguousarray(particles[:, 1])
+    for c in range(n_fixations):
+        for m in range(n_observations):
+            row = weights[c, m]
+            total = 0.0
+            for p in range(n_particles):
+                total += row[p]
+            scale = 1.0 / total
+            mean_x = 0.0
+            mean_y = 0.0
+            for p in range(n_particles):
+                w = row[p] * scale
+                row[p] = w
+                mean_x += w * particles_x[p]
+                mean_y += w * particles_y[p]
+            means[c, m, 0] = mean_x
+            means[c, m, 1] = mean_y
+
+
+@numba.njit(cache=True)
+def _radial_probability(squared, grid, values, slopes):
+    """``np.interp(squared, grid, values, right=0.0)`` on an evenly spaced
+    ``grid`` (as ``qmdp.interp_on_even_grid``)."""
+    last = grid.size - 1
+    if squared > grid[last]:
+        return 0.0
+    if squared == grid[last]:
+        return values[last]
+    if squared < grid[0]:
+        return values[0]
+    interval = min(max(int(squared * (last / grid[last])), 0), last - 1)
+    if grid[interval] > squared:
+        interval -= 1
+    if grid[interval + 1] <= squared:
+        interval += 1
+    interval = min(max(interval, 0), last - 1)
+    node = grid[interval]
+    if squared == node:
+        return values[interval]
+    return slopes[interval] * (squared - node) + values[interval]
+
+
+@numba.njit(cache=True)
+def _ndtr(x):
+    """Standard normal cdf, as cephes (scipy) evaluates it: erf near 0, erfc in the tails."""
+    z = x * math.sqrt(0.5)
+    if abs(z) < math.sqrt(0.5):
+        return 0.5 + 0.5 * math.erf(z)
+    if z > 0.0:
+        return 1.0 - 0.5 * math.erfc(z)
+    return 0.5 * math.erfc(-z)
+
+
+@numba.njit(cache=True)
+def _box_axis_probability(offset, half_size, sigma):
+    """P(|offset + e| <= half_size), e ~ N(0, sigma^2): ndtr((h - d) / sigma) - ndtr((-h - d) / sigma).
+
+    Where both arguments lie beyond +-8.5 the terms are 1.0 and below 1e-17,
+    so the result is 1.0 (inside) or below 1e-17 (outside, returned as 0)
+    without evaluating erfc.
+    """
+    upper = (half_size - offset) / sigma
+    lower = (-half_size - offset) / sigma
+    if upper >= _NDTR_SATURATION and lower <= -_NDTR_SATURATION:
+        return 1.0
+    if upper <= -_NDTR_SATURATION or lower >= _NDTR_SATURATION:
+        return 0.0
+    return _ndtr(upper) - _ndtr(lower)
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def success_masses(weights, particles, means, kind, sensitivity, reach_error_std, half_size, grid, values, slopes):
+    """p_omega (C, M): the posterior weight of success of an option aimed at each posterior mean.
+
+    ``weights`` (C, M, P) normalised, ``particles`` (P, 2), ``means`` (C, M,
+    2). Objects (``kind`` KIND_OBJECT) succeed by ``qmdp.SuccessModel.grasp_probability``
+    of the squared distance to the mean: within ``sensitivity`` without a
+    reach error, else the tabulated radial probability (``grid``, ``values``,
+    ``slopes``, 0 beyond the grid). Containers by ``release_probability``:
+    within ``half_size`` on both axes, smoothed by the reach error. Clipped
+    into [0, 1].
+    """
+    n_fixations, n_observations, n_particles = weights.shape
+    masses = np.empty((n_fixations, n_observations))
+    squared_sensitivity = sensitivity * sensitivity
+    particles_x = np.ascontiguousarray(particles[:, 0])
+    particles_y = np.ascontiguousarray(particles[:, 1])
+    for c in range(n_fixations):
+        for m in range(n_observations):
+            row = weights[c, m]
+            mean_x, mean_y = means[c, m, 0], means[c, m, 1]
+            mass = 0.0
+            if kind == KIND_OBJECT and reach_error_std <= 0.0:
+                for p in range(n_particles):
+                    dx = particles_x[p] - mean_x
+                    dy = particles_y[p] - mean_y
+                    if dx * dx + dy * dy <= squared_sensitivity:
+                        mass += row[p]
+            elif kind == KIND_OBJECT:
+                for p in range(n_particles):
+                    dx = particles_x[p] - mean_x
+                    dy = particles_y[p] - mean_y
+                    mass += row[p] * _radial_probability(dx * dx + dy * dy, grid, values, slopes)
+            elif reach_error_std <= 0.0:
+                for p in range(n_particles):
+                    if abs(particles_x[p] - mean_x) <= half_size and abs(particles_y[p] - mean_y) <= half_size:
+                        mass += row[p]
+            else:
+                for p in range(n_particles):
+                    mass += row[p] * (_box_axis_probability(particles_x[p] - mean_x, half_size, reach_error_std)
+                                      * _box_axis_probability(particles_y[p] - mean_y, half_size, reach_error_std))
+            masses[c, m] = min(max(mass, 0.0), 1.0)
+    return masses
