@@ -173,3 +173,19 @@ def test_imaginary_observations_are_the_model_samples_bit_for_bit():
     positions = np.column_stack([belief.particles[picks.ravel()], np.full(picks.size, belief.height)])
     expected = model.sample(np.repeat(fixations, 11, axis=0), positions, rng).reshape(6, 11, 2)
     np.testing.assert_array_equal(observations, expected)
+
+
+def test_best_value_is_the_maximum_of_the_option_values_bit_for_bit(q):
+    from gazedrake.decision.qmdp import option_values
+    from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
+
+    masses = np.concatenate([np.random.default_rng(11).uniform(0.0, 1.0, 200), [0.0, 1.0, 1e-300, 1 - 1e-16]])
+    for position in ArmPosition:
+        for hand in HandStatus:
+            for table in TableStatus:
+                state = ArmState(position, hand, table)
+                expected = option_values(q, state, masses).max(axis=-1)
+                np.testing.assert_array_equal(gv.best_value(q, state, masses.reshape(2, -1)), expected.reshape(2, -1))
+                assert gv.best_value(q, state, 1.7) == option_values(q, state, 1.0).max()
+    with pytest.raises(ValueError):
+        gv.best_value(q, state, np.nan)

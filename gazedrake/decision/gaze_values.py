@@ -79,7 +79,12 @@ from typing import NamedTuple
 import numpy as np
 
 from gazedrake.decision import imagination_kernels as kernels
-from gazedrake.decision.qmdp import SuccessModel, as_success_model, location_probability, option_values
+from gazedrake.decision.qmdp import (
+    SuccessModel,
+    as_success_model,
+    location_dependent_options,
+    location_probability,
+)
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief, repeat_weight
@@ -120,8 +125,22 @@ def select_arm(gains: Sequence[ArmGain]) -> int:
 
 
 def best_value(q: np.ndarray, state: ArmState, p_location: float | np.ndarray) -> np.ndarray:
-    """max_o of eq. 3 for belief mass(es) ``p_location`` (clipped into [0, 1])."""
-    return option_values(q, state, np.clip(p_location, 0.0, 1.0)).max(axis=-1)
+    """max_o of eq. 3 for belief mass(es) ``p_location`` (clipped into [0, 1]).
+
+    The values of ``qmdp.option_values`` with the same arithmetic, without
+    its range check (the clip makes every mass valid) and without building
+    the (..., 5) table: the options that need the entity under the palm
+    share one mixed value, the best of the others is a constant."""
+    p = np.clip(np.asarray(p_location, dtype=float), 0.0, 1.0)
+    if np.any(np.isnan(p)):
+        raise ValueError("p_location must lie in [0, 1]")
+    q_row = np.asarray(q, dtype=float)[state.index]
+    gated = location_dependent_options(state)
+    failed = q_row.min()
+    best = np.max(p[..., None] * q_row[gated] + (1.0 - p[..., None]) * failed, axis=-1)
+    if not gated.all():
+        best = np.maximum(best, q_row[~gated].max())
+    return best
 
 
 def current_value(
@@ -301,7 +320,7 @@ def imagined_location_probability(imagined: ImaginedBeliefs, sensitivity: float 
         grid, probability = success._radial_table
         slopes = success._radial_slopes
     else:
-        grid = probability = slopes = np.zeros(2)
+        grid, probability, slopes = np.array([0.0, 1.0]), np.zeros(2), np.zeros(1)  # unused
     code = kernels.KIND_CONTAINER if kind == "container" else kernels.KIND_OBJECT
     return kernels.success_masses(
         np.ascontiguousarray(imagined.weights, dtype=float), np.ascontiguousarray(imagined.particles, dtype=float),

@@ -159,26 +159,18 @@ def normalise_and_mean(weights, particles, means):
 
 
 @numba.njit(cache=True)
-def _radial_probability(squared, grid, values, slopes):
+def _radial_probability(squared, grid, values, slopes, scale):
     """``np.interp(squared, grid, values, right=0.0)`` on an evenly spaced
-    ``grid`` (as ``qmdp.interp_on_even_grid``)."""
+    ``grid`` starting at 0 (``qmdp.SuccessModel``'s radial table; ``scale``
+    = intervals / grid[-1]) for squared >= 0. The interval comes from one
+    multiplication; where rounding puts ``squared`` in the neighbour of the
+    interval np.interp picks, the neighbour's line meets it at the shared
+    node, so the value differs by rounding only."""
     last = grid.size - 1
     if squared > grid[last]:
         return 0.0
-    if squared == grid[last]:
-        return values[last]
-    if squared < grid[0]:
-        return values[0]
-    interval = min(max(int(squared * (last / grid[last])), 0), last - 1)
-    if grid[interval] > squared:
-        interval -= 1
-    if grid[interval + 1] <= squared:
-        interval += 1
-    interval = min(max(interval, 0), last - 1)
-    node = grid[interval]
-    if squared == node:
-        return values[interval]
-    return slopes[interval] * (squared - node) + values[interval]
+    interval = min(int(squared * scale), last - 1)
+    return slopes[interval] * (squared - grid[interval]) + values[interval]
 
 
 @numba.njit(cache=True)
@@ -193,20 +185,20 @@ def _ndtr(x):
 
 
 @numba.njit(cache=True)
-def _box_axis_probability(offset, half_size, sigma):
+def _box_axis_probability(offset, half_size, inverse_std):
     """P(|offset + e| <= half_size), e ~ N(0, sigma^2): ndtr((h - d) / sigma) - ndtr((-h - d) / sigma).
 
-    Where both arguments lie beyond +-8.5 the terms are 1.0 and below 1e-17,
-    so the result is 1.0 (inside) or below 1e-17 (outside, returned as 0)
-    without evaluating erfc.
+    A term whose argument lies beyond +-8.5 is 1.0 or below 1e-17, so it
+    is taken as 1 or 0 without evaluating erfc: well inside (both
+    saturated) the result is 1.0 exactly, as scipy's is.
     """
-    upper = (half_size - offset) / sigma
-    lower = (-half_size - offset) / sigma
-    if upper >= _NDTR_SATURATION and lower <= -_NDTR_SATURATION:
-        return 1.0
+    upper = (half_size - offset) * inverse_std
+    lower = (-half_size - offset) * inverse_std
     if upper <= -_NDTR_SATURATION or lower >= _NDTR_SATURATION:
         return 0.0
-    return _ndtr(upper) - _ndtr(lower)
+    high = 1.0 if upper >= _NDTR_SATURATION else _ndtr(upper)
+    low = 0.0 if lower <= -_NDTR_SATURATION else _ndtr(lower)
+    return high - low
 
 
 @numba.njit(cache=True, fastmath=_FAST)
@@ -224,6 +216,8 @@ def success_masses(weights, particles, means, kind, sensitivity, reach_error_std
     n_fixations, n_observations, n_particles = weights.shape
     masses = np.empty((n_fixations, n_observations))
     squared_sensitivity = sensitivity * sensitivity
+    scale = (grid.size - 1) / grid[grid.size - 1]
+    inverse_std = 1.0 / reach_error_std if reach_error_std > 0.0 else 0.0
     particles_x = np.ascontiguousarray(particles[:, 0])
     particles_y = np.ascontiguousarray(particles[:, 1])
     for c in range(n_fixations):
@@ -241,14 +235,14 @@ def success_masses(weights, particles, means, kind, sensitivity, reach_error_std
                 for p in range(n_particles):
                     dx = particles_x[p] - mean_x
                     dy = particles_y[p] - mean_y
-                    mass += row[p] * _radial_probability(dx * dx + dy * dy, grid, values, slopes)
+                    mass += row[p] * _radial_probability(dx * dx + dy * dy, grid, values, slopes, scale)
             elif reach_error_std <= 0.0:
                 for p in range(n_particles):
                     if abs(particles_x[p] - mean_x) <= half_size and abs(particles_y[p] - mean_y) <= half_size:
                         mass += row[p]
             else:
                 for p in range(n_particles):
-                    mass += row[p] * (_box_axis_probability(particles_x[p] - mean_x, half_size, reach_error_std)
-                                      * _box_axis_probability(particles_y[p] - mean_y, half_size, reach_error_std))
+                    mass += row[p] * (_box_axis_probability(particles_x[p] - mean_x, half_size, inverse_std)
+                                      * _box_axis_probability(particles_y[p] - mean_y, half_size, inverse_std))
             masses[c, m] = min(max(mass, 0.0), 1.0)
     return masses
