@@ -316,16 +316,21 @@ def imagined_location_probability(imagined: ImaginedBeliefs, sensitivity: float 
     weighted by the posterior), one compiled loop
     (``imagination_kernels.success_masses``)."""
     success = as_success_model(sensitivity)
-    if success.reach_error_std > 0.0 and kind != "container":
-        grid, probability = success._radial_table
-        slopes = success._radial_slopes
-    else:
-        grid, probability, slopes = np.array([0.0, 1.0]), np.zeros(2), np.zeros(1)  # unused
+    scale, slopes, intercepts = _radial_lines(success) if success.reach_error_std > 0.0 else (0.0, _NO_LINES, _NO_LINES)
     code = kernels.KIND_CONTAINER if kind == "container" else kernels.KIND_OBJECT
     return kernels.success_masses(
         np.ascontiguousarray(imagined.weights, dtype=float), np.ascontiguousarray(imagined.particles, dtype=float),
         np.ascontiguousarray(imagined.means, dtype=float), code, float(success.sensitivity),
-        float(success.reach_error_std), float(success.container_half_size), grid, probability, slopes)
+        float(success.reach_error_std), float(success.container_half_size), scale, slopes, intercepts)
+
+
+_NO_LINES = np.zeros(1)
+
+
+@functools.lru_cache(maxsize=8)
+def _radial_lines(success: SuccessModel) -> tuple[float, np.ndarray, np.ndarray]:
+    """``imagination_kernels.radial_lines`` of the success model's radial table."""
+    return kernels.radial_lines(*success._radial_table)
 
 
 def imagined_trace(imagined: ImaginedBeliefs) -> np.ndarray:

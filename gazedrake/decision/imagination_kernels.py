@@ -158,19 +158,18 @@ def normalise_and_mean(weights, particles, means):
             means[c, m, 1] = mean_y
 
 
-@numba.njit(cache=True)
-def _radial_probability(squared, grid, values, slopes, scale):
-    """``np.interp(squared, grid, values, right=0.0)`` on an evenly spaced
-    ``grid`` starting at 0 (``qmdp.SuccessModel``'s radial table; ``scale``
-    = intervals / grid[-1]) for squared >= 0. The interval comes from one
-    multiplication; where rounding puts ``squared`` in the neighbour of the
-    interval np.interp picks, the neighbour's line meets it at the shared
-    node, so the value differs by rounding only."""
-    last = grid.size - 1
-    if squared > grid[last]:
-        return 0.0
-    interval = min(int(squared * scale), last - 1)
-    return slopes[interval] * (squared - grid[interval]) + values[interval]
+def radial_lines(grid: np.ndarray, values: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """The piecewise-linear interpolant of ``values`` on the evenly spaced
+    ``grid`` (from 0) as (scale, slopes, intercepts): squared distance x
+    lies on line ``min(int(x * scale), last)``, whose value there is
+    ``slope * x + intercept``. A last line of slope and intercept 0 stands
+    for everything from the grid's end on (np.interp's ``right=0``; the
+    table's end value, a reach error of 8 std away, is below 1e-14). Where
+    rounding puts x in the neighbouring interval, the neighbour's line
+    meets it at the shared node, so the value differs by rounding only."""
+    slopes = np.diff(values) / np.diff(grid)
+    intercepts = values[:-1] - slopes * grid[:-1]
+    return ((grid.size - 1) / grid[-1], np.append(slopes, 0.0), np.append(intercepts, 0.0))
 
 
 @numba.njit(cache=True)
@@ -202,22 +201,24 @@ def _box_axis_probability(offset, half_size, inverse_std):
 
 
 @numba.njit(cache=True, fastmath=_FAST)
-def success_masses(weights, particles, means, kind, sensitivity, reach_error_std, half_size, grid, values, slopes):
+def success_masses(weights, particles, means, kind, sensitivity, reach_error_std, half_size, radial_scale,
+                   radial_slopes, radial_intercepts):
     """p_omega (C, M): the posterior weight of success of an option aimed at each posterior mean.
 
     ``weights`` (C, M, P) normalised, ``particles`` (P, 2), ``means`` (C, M,
     2). Objects (``kind`` KIND_OBJECT) succeed by ``qmdp.SuccessModel.grasp_probability``
     of the squared distance to the mean: within ``sensitivity`` without a
-    reach error, else the tabulated radial probability (``grid``, ``values``,
-    ``slopes``, 0 beyond the grid). Containers by ``release_probability``:
+    reach error, else the tabulated radial probability as lines per
+    interval of its grid (see ``radial_lines``). Containers by ``release_probability``:
     within ``half_size`` on both axes, smoothed by the reach error. Clipped
     into [0, 1].
     """
     n_fixations, n_observations, n_particles = weights.shape
     masses = np.empty((n_fixations, n_observations))
     squared_sensitivity = sensitivity * sensitivity
-    scale = (grid.size - 1) / grid[grid.size - 1]
+    last = radial_slopes.size - 1
     inverse_std = 1.0 / reach_error_std if reach_error_std > 0.0 else 0.0
+    inner = half_size - _NDTR_SATURATION * reach_error_std
     particles_x = np.ascontiguousarray(particles[:, 0])
     particles_y = np.ascontiguousarray(particles[:, 1])
     for c in range(n_fixations):
@@ -235,14 +236,29 @@ def success_masses(weights, particles, means, kind, sensitivity, reach_error_std
                 for p in range(n_particles):
                     dx = particles_x[p] - mean_x
                     dy = particles_y[p] - mean_y
-                    mass += row[p] * _radial_probability(dx * dx + dy * dy, grid, values, slopes, scale)
+                    squared = dx * dx + dy * dy
+                    line = min(int(squared * radial_scale), last)
+                    mass += row[p] * (radial_slopes[line] * squared + radial_intercepts[line])
             elif reach_error_std <= 0.0:
                 for p in range(n_particles):
                     if abs(particles_x[p] - mean_x) <= half_size and abs(particles_y[p] - mean_y) <= half_size:
                         mass += row[p]
             else:
+                # Particles well inside the footprint on both axes succeed with probability 1.0 (both
+                # normal cdf terms saturate): one vectorised pass sums them; the others, few, are
+                # evaluated one by one.
+                outside = 0
                 for p in range(n_particles):
-                    mass += row[p] * (_box_axis_probability(particles_x[p] - mean_x, half_size, inverse_std)
-                                      * _box_axis_probability(particles_y[p] - mean_y, half_size, inverse_std))
+                    if abs(particles_x[p] - mean_x) <= inner and abs(particles_y[p] - mean_y) <= inner:
+                        mass += row[p]
+                    else:
+                        outside += 1
+                if outside:
+                    for p in range(n_particles):
+                        dx = particles_x[p] - mean_x
+                        dy = particles_y[p] - mean_y
+                        if not (abs(dx) <= inner and abs(dy) <= inner):
+                            mass += row[p] * (_box_axis_probability(dx, half_size, inverse_std)
+                                              * _box_axis_probability(dy, half_size, inverse_std))
             masses[c, m] = min(max(mass, 0.0), 1.0)
     return masses
