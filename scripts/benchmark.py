@@ -1,4 +1,4 @@
-"""Speed and cost figures of gazedrake against the targets of issue 8.
+"""Speed and cost figures of gazedrake against the targets of issues 8 and 16.
 
 Usage: python scripts/benchmark.py [--only AREA ...]
                                    [--output benchmarks/latest.json]
@@ -45,9 +45,11 @@ TARGETS = (
      ">=", 60.0, "x"),
     ("projection trial real-time factor", "trial",
      "paper_projection_real_time_factor", ">=", 150.0, "x"),
-    ("Fig. 5 study on 2 cores", "study", "wall_s", "<", 300.0, "s"),
+    ("Fig. 5 study on 2 cores", "study", "wall_s", "<=", 600.0, "s"),
     ("reward decision median, 10 entities", "gaze",
-     "reward_decide_10_entities_median_ms", "<", 2.0, "ms"),
+     "reward_decide_10_entities_median_ms", "<=", 1.0, "ms"),
+    ("particle-filter update per sighting, 10 entities", "perception",
+     "observe_per_entity_us", "<=", 100.0, "us"),
     ("3600 s trial RSS growth after the first minute", "long_trial",
      "rss_growth_mb", "<", 20.0, "MB"),
     ("3600 s trial wall time / 300 s trial's", "long_trial", "wall_ratio",

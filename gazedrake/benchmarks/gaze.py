@@ -5,7 +5,10 @@ Figures: median and 95th percentile (ms) over repeated decisions with 5 and
 belief, 20 imaginary observations, five search points and a synthetic
 405-cell observation model. The right arm is about to grasp an uncertain
 object, the left about to release over its container, so both arms' V^p are
-computed at every candidate. Target: median < 2 ms at 10 entities.
+computed at every candidate. Target: median <= 1 ms at 10 entities. The
+``reach_error`` figure takes the trials' success model (the default 3 mm
+reach error smooths the grasp and release tests) instead of the bare 1 cm
+sensitivity.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from gazedrake.decision.gaze_strategies import GazeProblem, RewardStrategy
+from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.decision.smdp import load_q
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
@@ -27,6 +31,7 @@ EYE = np.array([0.063, -0.034, 0.341])
 OBJECT_Z, CONTAINER_Z = 0.02, 0.015
 N_PARTICLES, N_OBSERVATIONS = 500, 20
 POLICY = Path(__file__).resolve().parents[2] / "models" / "arm_policy.npz"
+TRIAL_SUCCESS = SuccessModel(0.01, 0.003)
 SEARCH_POINTS = np.array([[0.45, 0.0, 0.0], [0.35, -0.2, 0.0], [0.35, 0.2, 0.0],
                           [0.55, -0.2, 0.0], [0.55, 0.2, 0.0]])
 
@@ -77,6 +82,9 @@ def run(repeats: int = 100, seed: int = 0) -> dict[str, float]:
         times = _decision_ms(scene(n_entities, rng, q, model), repeats)
         figures[f"reward_decide_{n_entities}_entities_median_ms"] = float(np.median(times))
         figures[f"reward_decide_{n_entities}_entities_p95_ms"] = float(np.percentile(times, 95))
+    with_reach_error = dataclasses.replace(scene(10, rng, q, model), sensitivity=TRIAL_SUCCESS)
+    times = _decision_ms(with_reach_error, repeats)
+    figures["reward_decide_10_entities_reach_error_median_ms"] = float(np.median(times))
     return figures
 
 

@@ -291,7 +291,8 @@ def update_many(
     ll = model.log_likelihood(np.repeat(observations, n, axis=0), fixation, positions)
     key = pose_key(fixation)
     repeats = np.repeat([sightings_from(b, key) + 1 for b in beliefs], n)
-    ll = ll * repeat_weight(repeats, model.shared_fraction(fixation, positions))
+    if np.any(repeats > 1):  # a first sighting from a pose weighs 1: no cell lookup needed
+        ll = ll * repeat_weight(repeats, model.shared_fraction(fixation, positions))
     weights, explained = reweight(np.stack([b.weights for b in beliefs]), ll.reshape(len(beliefs), n))
     degenerate = explained & (effective_sample_size(weights) < n / 2)
     if degenerate.any():
