@@ -58,18 +58,20 @@ def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: Obser
     )
 
 
-def _decision_ms(problem: GazeProblem, repeats: int) -> np.ndarray:
-    """Wall time of each decision; every call gets a fresh copy of the problem, so
-    nothing the problem caches (views, candidates) carries over between calls."""
+def _decision_ms(problem: GazeProblem, repeats: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and CPU time (ms) of each decision; every call gets a fresh copy of the
+    problem, so nothing the problem caches (views, candidates) carries over between
+    calls. CPU time counts this process only, so it moves less than wall time when
+    other jobs load the machine."""
     strategy = RewardStrategy()
     strategy.decide(dataclasses.replace(problem))  # warm-up
-    times = np.empty(repeats)
+    wall, cpu = np.empty(repeats), np.empty(repeats)
     for k in range(repeats):
         fresh = dataclasses.replace(problem)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         strategy.decide(fresh)
-        times[k] = time.perf_counter() - start
-    return times * 1e3
+        wall[k], cpu[k] = time.perf_counter() - start, time.process_time() - cpu_start
+    return wall * 1e3, cpu * 1e3
 
 
 def run(repeats: int = 100, seed: int = 0) -> dict[str, float]:
@@ -79,12 +81,14 @@ def run(repeats: int = 100, seed: int = 0) -> dict[str, float]:
     model = ObservationModel.synthetic(EYE)
     figures = {}
     for n_entities in (5, 10):
-        times = _decision_ms(scene(n_entities, rng, q, model), repeats)
+        times, cpu = _decision_ms(scene(n_entities, rng, q, model), repeats)
         figures[f"reward_decide_{n_entities}_entities_median_ms"] = float(np.median(times))
         figures[f"reward_decide_{n_entities}_entities_p95_ms"] = float(np.percentile(times, 95))
+        figures[f"reward_decide_{n_entities}_entities_cpu_median_ms"] = float(np.median(cpu))
     with_reach_error = dataclasses.replace(scene(10, rng, q, model), sensitivity=TRIAL_SUCCESS)
-    times = _decision_ms(with_reach_error, repeats)
+    times, cpu = _decision_ms(with_reach_error, repeats)
     figures["reward_decide_10_entities_reach_error_median_ms"] = float(np.median(times))
+    figures["reward_decide_10_entities_reach_error_cpu_median_ms"] = float(np.median(cpu))
     return figures
 
 
