@@ -85,11 +85,9 @@ class TaskConfig:
     initial_objects: int = 2
     """Objects on the table at time zero."""
 
-    max_objects: int = 16
+    max_objects: int = 80
     """Size of the object pool: the most objects in play (on the table or
-    in a hand) at once; 16 covers a table full at ``min_object_spacing``
-    (6 per spawn region), both hands and some dropped objects, and keeps
-    the parked slots every render culls few. Placed objects' slots are reused, so this bounds
+    in a hand) at once. Placed objects' slots are reused, so this bounds
     what is on the table, not what a trial can spawn; a trial long enough
     to have more in play (one more per ``spawn_period``) gets a larger
     pool. A spawn the pool cannot serve (dropped objects keep their slots)

@@ -237,6 +237,6 @@ def test_free_slot_prefers_unused_then_the_oldest_placed():
 
 def test_the_pool_grows_with_the_trial_length_only_past_max_objects():
     scenario = Scenario()
-    assert object_pool_size(scenario.task) == 16        # 300 s: 8 in play
+    assert object_pool_size(scenario.task) == 80        # 300 s: 8 in play
     scenario.task.seconds_per_trial = 86400.0
     assert object_pool_size(scenario.task) == 2 + 1 + 1440
