@@ -175,7 +175,7 @@ def decision_gains(
     observations = gv.imaginary_observations(belief, fixations, model, n_observations, rng)
     imagined = gv.imagined_beliefs(belief, fixations, observations, model)
     after = imagined.particles + sigmas[1] * noise
-    look = gv.ImaginedBeliefs(after, imagined.weights, imagined.weights @ after.astype(np.float32))
+    look = gv.ImaginedBeliefs(after, imagined.weights, imagined.weights @ after)
     p_look = gv.imagined_location_probability(look, success, belief.kind)
     p_same_event = np.clip(np.einsum("cmp,p->cm", imagined.weights, success_without), 0.0, 1.0)
     with_look = gv.best_value(q, decision.state, p_look)
