@@ -26,6 +26,7 @@ from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
 from gazedrake.control import option_execution as execution
 from gazedrake.control.arm_option_controller import ArmOptionController, ArmSettings
+from gazedrake.control.calibration_policy import GraspWhateverPolicy
 from gazedrake.control.gaze_controller import GazeController
 from gazedrake.control.policies import QmdpPolicy, ScriptedPolicy, SideAssignment
 from gazedrake.decision.arbiter import GazeArbiter
@@ -192,8 +193,10 @@ def _policy(shared: _Shared):
     scenario = shared.scenario
     if scenario.policy.name == "scripted":
         return ScriptedPolicy(sides=shared.sides)
-    return QmdpPolicy(q=shared.learnt_q.q, sides=shared.sides,
-                      success=shared.success_model)
+    policy = QmdpPolicy(q=shared.learnt_q.q, sides=shared.sides,
+                        success=shared.success_model)
+    return GraspWhateverPolicy(policy) if scenario.policy.calibration_grasps \
+        else policy
 
 
 def _add_arms(builder, shared: _Shared, world):

@@ -238,6 +238,12 @@ class PolicyConfig:
     """The arm's learnt Q-values (``scripts/learn_policy.py``), relative to
     the repository root."""
 
+    calibration_grasps: bool = False
+    """A calibration device, not a strategy: true makes an arm grasp
+    whenever its hand is over an object, whatever its belief predicts
+    (``control.calibration_policy``), so that the beliefs' low-confidence
+    predictions get tested (``benchmarks/calibration.py``)."""
+
 
 CAMERA_FOV_Y_DEG = 38.6
 """Vertical field of view of the right eye (deg): the iCub Gazebo model's
