@@ -9,7 +9,7 @@ Usage:
         [--strategies NAME ...] [--values V ...] [--decision-times MODE ...]
         [--fovs DEG ...] [--noises F ...] [--detector NAME]
         [--learn-models] [--scenario FILE] [--set YAML] [--retry-failed]
-        [--no-logs]
+        [--no-logs] [--report-only]
 
 The studies of the paper's results (issue 9), each one command whose small
 result files (summary.md, figures, per-trial CSV) go to --results (default
@@ -74,6 +74,7 @@ from gazedrake.experiment import specs as study_specs
 from gazedrake.experiment import studies
 from gazedrake.experiment.figures import plot_paper, plot_sweep
 from gazedrake.experiment.specs import DECISION_TIME_MODES
+from gazedrake.experiment.statistics import family_tests
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     REPOSITORY_ROOT,
@@ -174,6 +175,10 @@ def _parser():
                         help="run again the trials that failed last time")
     parser.add_argument("--no-logs", action="store_true",
                         help="do not keep each trial's event log")
+    parser.add_argument("--report-only", action="store_true",
+                        help="fig5/map: rewrite the result files from the "
+                        "results.csv in --results (default results/<study>) "
+                        "without running any trial")
     parser.add_argument("--no-progress", action="store_true")
     return parser
 
@@ -205,6 +210,9 @@ def _arguments(argv):
                     and (value > 0 or name == "noises")):
                 parser.error(f"--{name} must be positive numbers, got "
                              f"{value}")
+    if args.report_only and args.study not in ("fig5", "map"):
+        parser.error("--report-only: only the fig5 and map studies (the "
+                     "hand_eye study reads the trial logs)")
     if args.study == "hand_eye" and args.no_logs:
         parser.error("--no-logs: the hand_eye study reads the trial logs")
     args.levels = {}
@@ -329,7 +337,6 @@ def run_study(study, args, base_yaml, output: Path):
                          scheduler=args.scheduler)
     wall = time.perf_counter() - start
     stats = ex.condition_stats(rows)
-    tests = ex.welch_tests(rows)
     trials = max(e["n"] for e in stats) if stats else 0
     title = (f"{study}: {trials} trials of {args.duration:g} s per "
              "condition")
@@ -341,14 +348,13 @@ def run_study(study, args, base_yaml, output: Path):
         else "summary.md"   # hand_eye shares the fig5 output folder
     (output / summary_name).write_text(report)
     if study in RESULT_STUDIES:
-        _write_results(study, args, rows, output, base_yaml, trials)
+        _write_results(study, args, rows, output, trials)
     elif any(e["n"] for e in stats):
         if study == "paper":
             figure = output / "objects_placed.png"
-            plot_paper(stats, tests, figure,
+            plot_paper(stats, family_tests(rows), figure,
                        f"Objects correctly placed ({trials} trials of "
-                       f"{args.duration:g} s per bar)",
-                       ceiling=LoadScenario(data=base_yaml).task.max_objects)
+                       f"{args.duration:g} s per bar)")
         else:
             figure = output / f"{study}_sweep.png"
             plot_sweep(stats, figure, SWEEP_FACTORS[study],
@@ -360,14 +366,13 @@ def run_study(study, args, base_yaml, output: Path):
     return report, rows
 
 
-def _write_results(study, args, rows, output, base_yaml, trials):
+def _write_results(study, args, rows, output, trials):
     """The small result files of a fig5, map or hand_eye study."""
     folder = args.results or Path("results") / study
     length = f"{trials} trials of {args.duration:g} s per condition"
     if study == "fig5":
         studies.write_fig5(rows, folder, f"Objects correctly placed "
-                           f"({length})", ceiling=LoadScenario(
-                               data=base_yaml).task.max_objects)
+                           f"({length})")
     elif study == "map":
         studies.write_map(rows, folder, f"Where reward-based gaze helps "
                           f"({length}, {args.detector} detector)")
@@ -375,6 +380,19 @@ def _write_results(study, args, rows, output, base_yaml, trials):
         studies.write_hand_eye(rows, output / "logs", folder,
                                f"Hand-eye timing ({length})")
     print(f"wrote the result files into {folder}")
+
+
+def report_only(args) -> int:
+    """Rewrites a fig5 or map study's result files from its results.csv,
+    running nothing."""
+    path = (args.results or Path("results") / args.study) / "results.csv"
+    rows = ex.read_rows(path)
+    if not rows:
+        return _fail(f"--report-only: no trials in {path}")
+    args.duration = max(r["duration"] for r in rows)
+    trials = max(e["n"] for e in ex.condition_stats(rows))
+    _write_results(args.study, args, rows, None, trials)
+    return 0
 
 
 def _check_scenarios(specs, base_yaml):
@@ -401,6 +419,8 @@ def _fail(message) -> int:
 
 def main(argv=None):
     args = _arguments(sys.argv[1:] if argv is None else argv)
+    if args.report_only:
+        return report_only(args)
     try:
         base_yaml = ScenarioToYaml(LoadScenario(filename=args.scenario,
                                                 data=args.overrides))

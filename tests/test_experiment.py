@@ -7,7 +7,7 @@ import pytest
 from scipy import stats
 
 from gazedrake import experiment as ex
-from gazedrake.experiment import results_file
+from gazedrake.experiment import results_file, statistics
 from gazedrake.experiment.figures import paper_figure
 
 
@@ -218,13 +218,84 @@ def test_fig5_legend_fits_inside_the_figure_and_the_axes_width():
                   ex.PAPER_STRATEGIES + ex.EXTRA_STRATEGIES}
     rows = (_rows(conditions) + _rows(conditions, sensitivity=0.02)
             + _rows({ex.ORACLE_CONDITION: [6, 7, 8]}))
-    fig = paper_figure(ex.condition_stats(rows), ex.welch_tests(rows),
-                       "title", ceiling=80)
+    fig = paper_figure(ex.condition_stats(rows),
+                       statistics.family_tests(rows), "title")
     renderer = fig.canvas.get_renderer()
     legend = fig.legends[0].get_window_extent(renderer)
     axes = fig.axes[0].get_window_extent(renderer)
     figure = fig.bbox
-    assert len(fig.legends[0].get_texts()) == len(conditions) + 2
+    assert len(fig.legends[0].get_texts()) == len(conditions) + 1
     assert legend.width <= axes.width
     assert figure.x0 <= legend.x0 and legend.x1 <= figure.x1
     assert figure.y0 <= legend.y0 and legend.y1 <= axes.y0
+
+
+# --- multiple tests: Holm over the study's family ----------------------------
+
+def test_holm_matches_a_hand_computed_case():
+    # m = 4 finite p sorted: 0.005 0.01 0.03 0.04 -> x4 x3 x2 x1 =
+    # 0.02 0.03 0.06 0.04, made monotone: 0.02 0.03 0.06 0.06; 0.4 x 4
+    # would be 1.6: capped at 1 (m = 5 with it).
+    assert statistics.holm([0.01, 0.04, 0.03, 0.005, np.nan]) == \
+        pytest.approx([0.03, 0.06, 0.06, 0.02, np.nan], nan_ok=True)
+    assert statistics.holm([0.01, 0.04, 0.03, 0.005, 0.4]) == \
+        pytest.approx([0.04, 0.09, 0.09, 0.025, 0.4])
+    assert statistics.holm([0.3, 0.5]) == pytest.approx([0.6, 0.6])
+    assert statistics.holm([0.6, 0.9]) == pytest.approx([1.0, 1.0])
+    assert len(statistics.holm([])) == 0
+
+
+def _family_rows():
+    values = {"reward": [9, 11, 10, 12, 8], "random": [5, 7, 6, 6, 4],
+              "round_robin": [7, 7, 8, 6, 9], "static": [0, 0, 1, 0, 0],
+              "reward_horizon": [10, 11, 9, 12, 10]}
+    return [r for level in ("zero", "paper") for sensitivity in (0.01, 0.02)
+            for r in _rows(values, sensitivity, "decision_time", level)]
+
+
+def test_the_family_is_every_focal_comparison_at_every_level_once():
+    tests = statistics.family_tests(_family_rows())
+    pairs = {(t["reference"], t["condition"]) for t in tests}
+    assert pairs == {("reward", "random"), ("reward", "round_robin"),
+                     ("reward", "static"), ("reward", "reward_horizon"),
+                     ("reward_horizon", "random"),
+                     ("reward_horizon", "round_robin")}
+    assert len(tests) == 6 * 2 * 2      # every level and sensitivity
+    for raw, corrected in statistics.HOLM_COLUMNS.items():
+        assert [t[corrected] for t in tests] == pytest.approx(
+            statistics.holm([t[raw] for t in tests]), nan_ok=True)
+    assert all(t["p_holm"] >= t["p"] for t in tests)
+    reward_random = next(t for t in tests if t["condition"] == "random"
+                         and t["reference"] == "reward")
+    (welch,) = [t for t in ex.welch_tests(_family_rows())
+                if t["condition"] == "random" and t["level"] ==
+                reward_random["level"] and t["sensitivity"] ==
+                reward_random["sensitivity"]]
+    assert reward_random["p"] == welch["p"]
+    text = ex.markdown_report(_family_rows())
+    assert "reward_horizon vs round_robin" in text
+    assert "family of 24 comparisons" in text
+
+
+def test_a_focal_strategy_added_to_the_list_gets_its_own_tests(
+        monkeypatch):
+    monkeypatch.setitem(statistics.FOCAL_COMPARISONS, "static",
+                        ("random",))
+    pairs = {(t["reference"], t["condition"])
+             for t in statistics.family_tests(_family_rows())}
+    assert ("static", "random") in pairs and ("reward", "static") in pairs
+    assert ("static", "reward") not in pairs
+
+
+def test_intervals_of_the_difference_match_scipy():
+    rows = _rows(SYNTHETIC)
+    (test,) = [t for t in statistics.family_tests(rows)
+               if t["condition"] == "random"]
+    a, b = np.array(SYNTHETIC["reward"], float), np.array(
+        SYNTHETIC["random"], float)
+    interval = stats.ttest_ind(a, b, equal_var=False).confidence_interval()
+    assert (test["ci_low"], test["ci_high"]) == pytest.approx(
+        (interval.low, interval.high))
+    paired = stats.ttest_rel(a, b[:5]).confidence_interval()
+    assert (test["paired_ci_low"], test["paired_ci_high"]) == \
+        pytest.approx((paired.low, paired.high))

@@ -226,47 +226,94 @@ def _map_rows():
     return rows
 
 
-def test_map_cells_and_figure_from_a_synthetic_table(tmp_path):
+def test_map_cells_compare_reward_with_every_baseline_in_every_cell(
+        tmp_path):
     rows = _map_rows()
     cells = map_cells(rows)
-    assert len(cells) == 8
-    led = [c for c in cells if c["p_welch"] < 0.05]
-    assert [(c["level"], c["sensitivity"]) for c in led] == [
-        (specs.map_level(40.0, 2.0), 0.01)]
-    assert led[0]["difference"] == pytest.approx(
-        np.mean([r["objects_placed"] for r in rows
-                 if r["condition"] == "reward" and r["level"] == led[0][
-                     "level"] and r["sensitivity"] == 0.01])
-        - led[0]["best_baseline_mean"])
+    assert len(cells) == 8 * 2            # both baselines in every cell
+    assert {c["baseline"] for c in cells} == {"random", "round_robin"}
     for cell in cells:
-        means = {c: np.mean([r["objects_placed"] for r in rows
-                             if r["condition"] == c and r["level"]
-                             == cell["level"] and r["sensitivity"]
-                             == cell["sensitivity"]])
-                 for c in ("random", "round_robin")}
-        assert cell["best_baseline_mean"] == max(means.values())
+        mean = {c: np.mean([r["objects_placed"] for r in rows
+                            if r["condition"] == c and r["level"]
+                            == cell["level"] and r["sensitivity"]
+                            == cell["sensitivity"]])
+                for c in ("reward", cell["baseline"])}
+        assert cell["difference"] == pytest.approx(
+            mean["reward"] - mean[cell["baseline"]])
+        assert cell["n_reference"] == cell["n_baseline"] == 8
+        assert cell["ci_low"] < cell["difference"] < cell["ci_high"]
+        assert cell["p_welch_holm"] >= cell["p_welch"]
+    led = [c for c in cells if c["p_welch_holm"] < 0.05]
+    assert {(c["level"], c["sensitivity"]) for c in led} == {
+        (specs.map_level(40.0, 2.0), 0.01)}
     fig = map_figure(cells, "synthetic")
     panels = [ax for ax in fig.axes if ax.images]
-    assert len(panels) == 2          # one per noise level
+    assert len(panels) == 2 * 2          # noise levels x baselines
+    assert sorted(ax.get_title() for ax in panels)[0] == \
+        "reward − random, noise x1"
+    assert min(t.get_fontsize() for ax in panels for t in ax.texts) >= 10
+    assert fig.get_figwidth() <= 9.0     # shown at ~900 px, fonts as set
     starred = [t.get_text() for ax in panels for t in ax.texts
                if "*" in t.get_text()]
-    assert len(starred) == 1 and starred[0].startswith("+")
+    assert len(starred) == len(led) and all(t.startswith("+")
+                                            for t in starred)
     studies.write_map(rows, tmp_path, "synthetic")
     for name in ("map.png", "summary.md", "results.csv"):
         assert (tmp_path / name).stat().st_size > 0
-    assert "| 40 | 2 | 1 | 8 |" in (tmp_path / "summary.md").read_text()
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| 2 | 40 | 1 | random | 8/8 |" in summary
+    assert "| 2 | 40 | 1 | round_robin | 8/8 |" in summary
+    assert "family of 16 reward-baseline tests" in summary
 
 
-def test_fig5_results_have_a_figure_per_decision_time(tmp_path):
-    rows = [{**r, "factor": "decision_time", "level": level}
-            for level in ("zero", "measured")
-            for r in _map_rows() if r["level"] == specs.map_level(30.0, 1.0)]
-    figures = studies.write_fig5(rows, tmp_path, "synthetic", ceiling=80)
-    assert sorted(p.name for p in figures) == [
-        "objects_placed_decision_time_measured.png",
+def _fig5_rows(levels=("zero", "paper")):
+    """Trials as the fig5 grid runs them: reward at every level, the
+    baselines (charged nothing) at the first only."""
+    return [{**r, "factor": "decision_time", "level": level}
+            for level in levels
+            for r in _map_rows() if r["level"] == specs.map_level(30.0, 1.0)
+            and specs.run_level(r["strategy"], level, levels) == level]
+
+
+def test_fig5_results_report_uncharged_conditions_under_both_levels(
+        tmp_path, monkeypatch):
+    from gazedrake.experiment import figures
+    drawn = []
+    paper_figure = figures.paper_figure
+    monkeypatch.setattr(figures, "paper_figure", lambda *a, **k: drawn.append(
+        paper_figure(*a, **k)) or drawn[-1])
+    rows = _fig5_rows()
+    assert {r["condition"] for r in rows if r["level"] == "paper"} == {
+        "reward"}
+    paths = studies.write_fig5(rows, tmp_path, "synthetic")
+    assert sorted(p.name for p in paths) == [
+        "objects_placed_decision_time_paper.png",
         "objects_placed_decision_time_zero.png"]
     assert (tmp_path / "results.csv").read_text().count("\n") == \
-        len(rows) + 1
+        len(rows) + 1                      # the trials that ran, once
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| decision_time | paper | 1 | random | 8 |" in summary
+    assert "random, round_robin: charged no decision time" in summary
+    assert f"{len(rows)} trials ok" in summary
+    for fig in drawn:                      # every condition, no pool line
+        ax = fig.axes[0]
+        assert len(ax.containers) >= 3
+        assert not [line for line in ax.lines
+                    if line.get_linestyle() == "--"]
+
+
+def test_fig5_runs_a_condition_charged_nothing_once():
+    built = specs.ConditionGrid(trials=2).fig5(["zero", "paper"])
+    at = {(s.condition, s.level) for s in built}
+    for strategy in specs.fig5_strategies():
+        charged = specs.deliberates(strategy)
+        assert ((strategy, "paper") in at) == charged
+        assert (strategy, "zero") in at
+    assert (specs.ORACLE_CONDITION, "paper") in at     # reward: charged
+    assert not specs.deliberates("random") and specs.deliberates("reward")
+    measured = specs.ConditionGrid(trials=1).fig5(["zero", "measured"])
+    assert ("random", "measured") in {(s.condition, s.level)
+                                      for s in measured}
 
 
 # --- the script: fig5 then hand_eye on its logs ----------------------------
@@ -275,7 +322,12 @@ def _script():
     return load_script("run_experiment")
 
 
-def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys):
+def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys, monkeypatch):
+    from gazedrake.experiment import figures
+    drawn = []
+    paper_figure = figures.paper_figure
+    monkeypatch.setattr(figures, "paper_figure", lambda *a, **k: drawn.append(
+        paper_figure(*a, **k)) or drawn[-1])
     common = ["--strategies", "round_robin", "--no-oracle",
               "--sensitivities", "0.01", "--decision-times", "zero",
               "--trials", "1", "--duration", "12", "--workers", "1",
@@ -285,6 +337,8 @@ def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys):
                         str(tmp_path / "fig5")] + common) == 0
     assert (tmp_path / "fig5" / "objects_placed_decision_time_zero.png"
             ).exists()
+    assert drawn and not [line for line in drawn[0].axes[0].lines
+                          if line.get_linestyle() == "--"]   # no pool line
     assert script.main(["--study", "hand_eye", "--results",
                         str(tmp_path / "hand_eye")] + common) == 0
     summary = (tmp_path / "hand_eye" / "summary.md").read_text()

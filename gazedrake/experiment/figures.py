@@ -42,18 +42,18 @@ def _legend_below(fig, ax, fontsize=8):
         legend.remove()
 
 
-def paper_figure(stats, tests, title: str, ceiling=None):
+def paper_figure(stats, tests, title: str):
     """Fig. 5 style: mean objects placed per condition, grouped by
-    sensitivity, with 95% CI error bars; stars mark Welch p < 0.05 of
-    reward against that condition; a dashed line marks ``ceiling`` (the
-    object pool, task.max_objects: no trial can place more). Returns the
-    matplotlib figure."""
+    sensitivity, with 95% CI error bars; stars mark a Holm-corrected
+    Welch p (``p_holm`` of ``statistics.family_tests``) < 0.05 of reward
+    against that condition. Returns the matplotlib figure."""
     plt = _pyplot()
     sensitivities = sorted({e["sensitivity"] for e in stats})
     conditions = condition_order({e["condition"] for e in stats})
     colours = _colours(conditions)
     by = {(e["sensitivity"], e["condition"]): e for e in stats}
-    p = {(t["sensitivity"], t["condition"]): t["p"] for t in tests}
+    p = {(t["sensitivity"], t["condition"]): t["p_holm"] for t in tests
+         if t["reference"] == "reward"}
     width = 0.8 / len(conditions)
     fig, ax = plt.subplots(
         figsize=(max(6.0, 1.2 + 0.55 * len(conditions)
@@ -81,26 +81,23 @@ def paper_figure(stats, tests, title: str, ceiling=None):
             if pv is not None and np.isfinite(pv) and pv < 0.05:
                 ax.text(x, m + h + 0.15, "**" if pv < 0.01 else "*",
                         ha="center", va="bottom", fontsize=9)
-    if ceiling is not None:
-        ax.axhline(ceiling, color="0.3", linestyle="--", linewidth=1.0,
-                   label=f"object pool (task.max_objects = {ceiling})")
-        top = max(top, ceiling)
     ax.set_xticks(range(len(sensitivities)))
     ax.set_xticklabels([f"grasp sensitivity {s * 100:g} cm"
                         for s in sensitivities])
     ax.set_ylabel("objects correctly placed per trial\n(mean, 95% CI)")
     ax.set_ylim(0, top * 1.08 + 0.5)
     ax.set_title(f"{title}\n* / ** above a bar: reward differs from it "
-                 "(two-tailed Welch t-test, p < 0.05 / 0.01)", fontsize=9)
+                 "(two-tailed Welch t-test, Holm-corrected p < 0.05 / 0.01)",
+                 fontsize=9)
     ax.grid(axis="y", alpha=0.3)
     ax.set_axisbelow(True)
     _legend_below(fig, ax)
     return fig
 
 
-def plot_paper(stats, tests, path: Path, title: str, ceiling=None):
+def plot_paper(stats, tests, path: Path, title: str):
     """Writes ``paper_figure(...)`` to ``path`` (PNG)."""
-    fig = paper_figure(stats, tests, title, ceiling)
+    fig = paper_figure(stats, tests, title)
     fig.savefig(path, dpi=150)
     _pyplot().close(fig)
 
@@ -149,57 +146,87 @@ def plot_sweep(stats, path: Path, xlabel: str, title: str):
     plt.close(fig)
 
 
+MAP_FONT_SIZE = 11
+"""Points: legible with the figure (9 in wide) shown 900 px wide."""
+
+
 def map_figure(cells, title: str):
-    """Reward minus the best baseline over the map: one panel per
-    observation-noise level, field of view across, grasp sensitivity up;
-    each cell's colour and text are the difference in objects placed, "*"
-    marks a two-tailed Welch p < 0.05 and "†" a paired t p < 0.05 (the
-    baseline's name is below the number). Returns the figure."""
+    """Reward minus each baseline over the map (``statistics.map_cells``):
+    one row of panels per observation-noise level, one column per
+    baseline; field of view across, grasp sensitivity up. A cell's colour
+    and first line are the difference in objects placed, "*" marks a
+    Holm-corrected Welch p < 0.05 and "†" a Holm-corrected paired t
+    p < 0.05; the second line is the Welch 95% interval's half width, and
+    n (trials per condition) is in the title when every cell has the same,
+    else in each cell. Returns the figure."""
     from gazedrake.experiment.specs import parse_map_level
     plt = _pyplot()
     grid = {}
     for cell in cells:
         fov, noise = parse_map_level(cell["level"])
-        grid[(noise, fov, cell["sensitivity"])] = cell
+        grid[(noise, cell["baseline"], fov, cell["sensitivity"])] = cell
     noises = sorted({k[0] for k in grid})
-    fovs = sorted({k[1] for k in grid})
-    sensitivities = sorted({k[2] for k in grid})
+    baselines = list(dict.fromkeys(c["baseline"] for c in cells))
+    fovs = sorted({k[2] for k in grid})
+    sensitivities = sorted({k[3] for k in grid})
+    counts = {(c["n_reference"], c["n_baseline"]) for c in cells}
+    same_n = len(counts) == 1
     limit = max([abs(c["difference"]) for c in cells] + [1e-9])
     fig, axes = plt.subplots(
-        1, len(noises), squeeze=False, sharey=True, layout="constrained",
-        figsize=(max(7.0, 1.2 + 1.3 * len(fovs) * len(noises)),
-                 1.8 + 0.8 * len(sensitivities)))
-    for ax, noise in zip(axes[0], noises):
-        values = np.full((len(sensitivities), len(fovs)), np.nan)
-        for (n, fov, s), cell in grid.items():
-            if n == noise:
-                values[sensitivities.index(s), fovs.index(fov)] = \
-                    cell["difference"]
-        image = ax.imshow(values, cmap="RdBu", vmin=-limit, vmax=limit,
-                          origin="lower", aspect="auto")
-        for (n, fov, s), cell in grid.items():
-            if n != noise:
-                continue
-            marks = ("*" if cell["p_welch"] < 0.05 else "") + (
-                "†" if cell["p_paired"] < 0.05 else "")
-            ax.text(fovs.index(fov), sensitivities.index(s),
-                    f"{cell['difference']:+.1f}{marks}\n"
-                    f"{cell['best_baseline']}", ha="center",
-                    va="center", fontsize=7,
-                    color="white" if abs(cell["difference"]) > 0.6 * limit
-                    else "black")
-        ax.set_xticks(range(len(fovs)), [f"{f:g}" for f in fovs])
-        ax.set_yticks(range(len(sensitivities)),
-                      [f"{s * 100:g}" for s in sensitivities])
-        ax.set_xlabel("vertical field of view (degrees)")
-        ax.set_title(f"observation noise x{noise:g}", fontsize=9)
-    axes[0][0].set_ylabel("grasp sensitivity (cm)")
-    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.9,
-                 label="reward minus best baseline\n(objects placed)")
-    fig.suptitle(f"{title}\n* Welch p < 0.05, † paired t p < 0.05 "
-                 "(two-tailed)\nname: the better baseline", fontsize=8,
-                 wrap=True)
+        len(noises), len(baselines), squeeze=False, sharex=True,
+        sharey=True, layout="constrained",
+        figsize=(9.0, 1.6 + (0.75 + 0.62 * len(sensitivities))
+                 * len(noises)))
+    for row, noise in enumerate(noises):
+        for col, baseline in enumerate(baselines):
+            image = _map_panel(axes[row][col], grid, noise, baseline, fovs,
+                               sensitivities, limit, same_n)
+            axes[row][col].set_title(
+                f"reward − {baseline}, noise x{noise:g}",
+                fontsize=MAP_FONT_SIZE)
+        axes[row][0].set_ylabel("sensitivity (cm)", fontsize=MAP_FONT_SIZE)
+    for ax in axes[-1]:
+        ax.set_xlabel("vertical field of view (deg)", fontsize=MAP_FONT_SIZE)
+    bar = fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.6,
+                       label="reward minus baseline (objects placed)")
+    bar.ax.tick_params(labelsize=MAP_FONT_SIZE - 1)
+    bar.set_label("reward minus baseline (objects placed)",
+                  fontsize=MAP_FONT_SIZE)
+    n_text = (f"n = {counts.pop()[0]} trials per condition, "
+              if same_n else "")
+    fig.suptitle(f"{title}\n{n_text}± Welch 95% CI half width; "
+                 "Holm-corrected * Welch, † paired t p < 0.05",
+                 fontsize=MAP_FONT_SIZE)
     return fig
+
+
+def _map_panel(ax, grid, noise, baseline, fovs, sensitivities, limit,
+               same_n):
+    """One heatmap of ``map_figure``; returns its image."""
+    values = np.full((len(sensitivities), len(fovs)), np.nan)
+    mine = {(fov, s): cell for (n, b, fov, s), cell in grid.items()
+            if n == noise and b == baseline}
+    for (fov, s), cell in mine.items():
+        values[sensitivities.index(s), fovs.index(fov)] = cell["difference"]
+    image = ax.imshow(values, cmap="RdBu", vmin=-limit, vmax=limit,
+                      origin="lower", aspect="auto")
+    for (fov, s), cell in mine.items():
+        marks = ("*" if cell["p_welch_holm"] < 0.05 else "") + (
+            "†" if cell["p_paired_holm"] < 0.05 else "")
+        half = (cell["ci_high"] - cell["ci_low"]) / 2
+        text = f"{cell['difference']:+.1f}{marks}\n±{half:.1f}"
+        if not same_n:
+            text += f"\nn={cell['n_reference']}/{cell['n_baseline']}"
+        ax.text(fovs.index(fov), sensitivities.index(s), text, ha="center",
+                va="center", fontsize=MAP_FONT_SIZE - 1,
+                color="white" if abs(cell["difference"]) > 0.6 * limit
+                else "black")
+    ax.set_xticks(range(len(fovs)), [f"{f:g}" for f in fovs],
+                  fontsize=MAP_FONT_SIZE - 1)
+    ax.set_yticks(range(len(sensitivities)),
+                  [f"{s * 100:g}" for s in sensitivities],
+                  fontsize=MAP_FONT_SIZE - 1)
+    return image
 
 
 def plot_map(cells, path: Path, title: str):

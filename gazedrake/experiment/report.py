@@ -1,12 +1,13 @@
 """The Markdown summary of a study: what ran, the per-condition table, the
-tests of the reference strategy against each other condition, and the
-errors."""
+tests of each focal strategy against the other conditions (raw p and the
+Holm-corrected p over the study's family, ``statistics.family_tests``),
+and the errors."""
 
 from pathlib import Path
 
 import numpy as np
 
-from gazedrake.experiment.statistics import condition_stats, ok_rows, paired_tests, welch_tests
+from gazedrake.experiment.statistics import COPIED_FROM, condition_stats, family_tests, ok_rows
 
 
 def _number(value, digits=2):
@@ -58,35 +59,57 @@ def markdown_table(stats) -> str:
         str(e.get("errors", 0))] for e in stats])
 
 
+def _interval(low, high):
+    return f"[{_number(low)}, {_number(high)}]"
+
+
 def markdown_tests(tests) -> str:
-    """The Welch t-test table."""
+    """The Welch t-test table of ``family_tests``: raw and Holm p."""
     sweep = any(e["factor"] for e in tests)
     head = (["factor", "level"] if sweep else []) + [
-        "sensitivity (cm)", "comparison", "n", "mean difference", "t",
-        "p (two-tailed Welch)"]
+        "sensitivity (cm)", "comparison", "n", "mean difference", "95% CI",
+        "t", "p (two-tailed Welch)", "Holm p"]
     return _table(head, [_group_cells(e, sweep) + [
         f"{e['reference']} vs {e['condition']}",
         f"{e['n_reference']}/{e['n_other']}",
-        _number(e["mean_difference"]), _number(e["t"]), _p_text(e["p"])]
+        _number(e["mean_difference"]), _interval(e["ci_low"], e["ci_high"]),
+        _number(e["t"]), _p_text(e["p"]), _p_text(e["p_holm"])]
         for e in tests])
 
 
 def markdown_paired_tests(tests) -> str:
-    """The paired-test table (trial k against trial k: same seed)."""
+    """The paired-test table of ``family_tests`` (trial k against trial k:
+    same seed): raw and Holm p of the paired t and Wilcoxon tests."""
     sweep = any(e["factor"] for e in tests)
     head = (["factor", "level"] if sweep else []) + [
         "sensitivity (cm)", "comparison", "pairs", "mean difference",
-        "t", "p (paired t)", "p (Wilcoxon)"]
+        "95% CI", "t", "p (paired t)", "Holm p", "p (Wilcoxon)", "Holm p"]
     return _table(head, [_group_cells(e, sweep) + [
         f"{e['reference']} vs {e['condition']}", str(e["n_pairs"]),
-        _number(e["mean_difference"]), _number(e["t"]), _p_text(e["p_t"]),
-        _p_text(e["p_wilcoxon"])] for e in tests])
+        _number(e["paired_difference"]),
+        _interval(e["paired_ci_low"], e["paired_ci_high"]),
+        _number(e["t_paired"]), _p_text(e["p_t"]), _p_text(e["p_t_holm"]),
+        _p_text(e["p_wilcoxon"]), _p_text(e["p_wilcoxon_holm"])]
+        for e in tests])
+
+
+def family_text(tests) -> str:
+    """What the Holm correction of ``tests`` ran over."""
+    references = ", ".join(dict.fromkeys(t["reference"] for t in tests))
+    return (f"Holm p: Holm-corrected over the study's family of "
+            f"{len(tests)} comparisons of each kind (the focal "
+            f"strategies, {references}, against every condition each is "
+            "compared with, at every level and sensitivity of this study; "
+            "one family per kind of test).")
 
 
 def study_facts(rows) -> list[str]:
     """What a reader needs to know of the trials as a whole: how many ran
     and failed, the seeds, and the totals of failed grasps and skipped
-    spawns and the median decision time, where the rows carry them."""
+    spawns and the median decision time, where the rows carry them. Rows
+    reported at a level they did not run at (``COPIED_FROM``) are not
+    counted again."""
+    rows = [r for r in rows if COPIED_FROM not in r]
     good = ok_rows(rows)
     facts = [f"{len(good)} trials ok, {len(rows) - len(good)} failed."]
     seeds = sorted({r["seed"] for r in rows if r.get("seed") is not None})
@@ -111,20 +134,20 @@ def study_facts(rows) -> list[str]:
 
 
 def markdown_report(rows, title: str = "Objects placed",
-                    reference: str = "reward",
-                    value: str = "objects_placed") -> str:
-    """The Markdown summary of a study (see the module docstring)."""
-    welch = welch_tests(rows, reference, value)
-    paired = paired_tests(rows, reference, value)
-    parts = [f"# {title}", "", " ".join(study_facts(rows)), "",
+                    value: str = "objects_placed", notes: str = "") -> str:
+    """The Markdown summary of a study (see the module docstring);
+    ``notes`` follow the study's facts."""
+    tests = family_tests(rows, value)
+    parts = [f"# {title}", "", " ".join(study_facts(rows) + [notes]).strip(),
+             "",
              markdown_table(condition_stats(rows, value)), ""]
-    if welch:
-        parts += [f"## Two-tailed unpaired Welch t-tests, {reference} vs "
-                  "each other condition", "", markdown_tests(welch), ""]
-    if paired:
-        parts += [f"## Two-tailed paired tests, {reference} vs each other "
-                  "condition (trial k against trial k, same seed)", "",
-                  markdown_paired_tests(paired), ""]
+    if tests:
+        parts += ["## Two-tailed unpaired Welch t-tests of the focal "
+                  "strategies against each other condition", "",
+                  family_text(tests), "", markdown_tests(tests), "",
+                  "## Two-tailed paired tests of the focal strategies "
+                  "against each other condition (trial k against trial k, "
+                  "same seed)", "", markdown_paired_tests(tests), ""]
     failed = [r for r in rows if r.get("status") == "error"]
     if failed:
         parts += ["## Errors", ""] + [

@@ -10,7 +10,8 @@ import hashlib
 import json
 
 from gazedrake import scenario as scenario_module
-from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.decision.gaze_strategies import STRATEGIES
+from gazedrake.decision.strategies import SCRIPTED_STRATEGIES, STRATEGY_NAMES
 
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
 EXTRA_STRATEGIES = tuple(s for s in STRATEGY_NAMES
@@ -120,7 +121,10 @@ class ConditionGrid:
         ``fig5_strategies()`` (or ``strategies``) and the oracle at every
         sensitivity, under every decision-time condition (default
         ``fig5_decision_times()``). The grid's own ``strategies`` are not
-        used."""
+        used. A condition charged nothing under several of the conditions
+        (``charged_nothing``) has the same trials under each, so it runs
+        once, under the first; the result files report it under all
+        (``studies.with_uncharged_copies``)."""
         grid = dc.replace(self, strategies=tuple(strategies
                                                  or fig5_strategies()))
         levels = tuple(decision_times or fig5_decision_times())
@@ -128,7 +132,8 @@ class ConditionGrid:
                            level=level_text(level),
                            overrides=spec.overrides
                            + (_decision_time_override(level),))
-                for level in levels for spec in grid.paper(oracle)]
+                for level in levels for spec in grid.paper(oracle)
+                if run_level(spec.strategy, level, levels) == level]
 
     def map(self, fovs, noises, detector: str = "projection",
             model_files=None) -> list[TrialSpec]:
@@ -169,6 +174,31 @@ MAP_FOV_FACTORS = (0.6, 0.8, 1.0, 1.2)
 DEFAULT_MODEL_NOISE = 1.0
 """The observation noise the scenario's own model files were learnt at
 (``learn_observation_model.py``'s default): no override at this level."""
+
+
+def deliberates(strategy: str) -> bool:
+    """Whether the strategy is charged the paper's decision time (its
+    class's ``deliberates``)."""
+    return {**STRATEGIES, **SCRIPTED_STRATEGIES}[strategy].deliberates
+
+
+def charged_nothing(strategy: str, level) -> bool:
+    """Whether a decision-time level charges ``strategy`` no time at all:
+    "zero", and the paper's charge for a strategy that does not deliberate
+    (the arbiter charges it 0 s). Every such level gives the strategy the
+    same trials, bit for bit."""
+    text = level_text(level)
+    return text == "zero" or (text == paper_charge_mode()
+                              and not deliberates(strategy))
+
+
+def run_level(strategy: str, level, levels):
+    """The level of ``levels`` whose trials ``strategy`` runs for
+    ``level``: the first that charges it nothing if ``level`` charges it
+    nothing, else ``level`` itself."""
+    if not charged_nothing(strategy, level):
+        return level
+    return next(other for other in levels if charged_nothing(strategy, other))
 
 
 def fig5_strategies() -> tuple[str, ...]:

@@ -8,6 +8,14 @@ condition has the same seed and so the same spawn sequence,
 ``paired_tests`` also compares trial k with trial k (paired t-test and
 Wilcoxon signed-rank test), which removes the variation the conditions
 share.
+
+A study makes many such tests, so ``family_tests`` also gives each p its
+Holm-corrected value (``holm``) over the study's family: every test of a
+focal strategy (``FOCAL_COMPARISONS``) against another condition, at
+every level and sensitivity of the study, one family per kind of test
+(Welch, paired t, Wilcoxon). Holm controls the chance of any false
+rejection in the family at the nominal level, with no assumption on how
+the tests depend on each other.
 """
 
 import math
@@ -20,6 +28,23 @@ from gazedrake.experiment.specs import DECISION_TIME_MODES, EXTRA_STRATEGIES, OR
 
 GROUP_FIELDS = ("factor", "level", "sensitivity", "condition")
 COMPARISON_FIELDS = GROUP_FIELDS[:3]
+
+FOCAL_COMPARISONS = {
+    "reward": None,
+    "reward_horizon": ("reward", "random", "round_robin"),
+}
+"""The strategies a study is about, each with the conditions it is tested
+against (None: every other condition of its level and sensitivity). A
+study's family of tests is every such comparison of a focal strategy its
+rows hold, each pair of conditions once (the first listed focal strategy
+is the reference); a strategy listed here that a study did not run adds
+nothing, so a new focal strategy is one line here."""
+
+
+COPIED_FROM = "copied_from"
+"""The key that marks a row reported at a level it did not run at (a
+fig5 condition charged nothing at either level,
+``studies.with_uncharged_copies``): the level whose trial it is."""
 
 
 def ok_rows(rows):
@@ -139,12 +164,30 @@ def welch_tests(rows, reference: str = "reward",
                 warnings.simplefilter("ignore", RuntimeWarning)
                 test = scipy_stats.ttest_ind(a, b, equal_var=False)
             t, p = float(test.statistic), float(test.pvalue)
+        difference = float(a.mean() - b.mean())
+        half = welch_ci_half_width(a, b)
         out.append({**dict(zip(COMPARISON_FIELDS, key)),
                     "reference": reference, "condition": condition,
                     "n_reference": len(a), "n_other": len(b),
-                    "mean_difference": float(a.mean() - b.mean()),
+                    "mean_difference": difference,
+                    "ci_low": difference - half, "ci_high": difference + half,
                     "t": t, "p": p})
     return _sorted(out)
+
+
+def welch_ci_half_width(a, b, confidence: float = 0.95) -> float:
+    """Half width of the Welch interval of mean(a) - mean(b)
+    (Welch-Satterthwaite degrees of freedom); 0 when both samples are
+    constant, NaN with fewer than two values in either."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if len(a) < 2 or len(b) < 2:
+        return float("nan")
+    va, vb = np.var(a, ddof=1) / len(a), np.var(b, ddof=1) / len(b)
+    if va + vb == 0:
+        return 0.0
+    df = (va + vb) ** 2 / (va ** 2 / (len(a) - 1) + vb ** 2 / (len(b) - 1))
+    return float(scipy_stats.t.ppf(0.5 + confidence / 2, df)
+                 * math.sqrt(va + vb))
 
 
 def paired_tests(rows, reference: str = "reward",
@@ -169,43 +212,123 @@ def paired_tests(rows, reference: str = "reward",
                 if np.any(d != 0):
                     test = scipy_stats.wilcoxon(d)
                     w, p_w = float(test.statistic), float(test.pvalue)
+        interval = mean_ci(d)
         out.append({**dict(zip(COMPARISON_FIELDS, key)),
                     "reference": reference, "condition": condition,
-                    "n_pairs": len(d),
-                    "mean_difference": float(d.mean()) if len(d)
-                    else float("nan"),
+                    "n_pairs": len(d), "mean_difference": interval["mean"],
+                    "ci_low": interval["ci_low"],
+                    "ci_high": interval["ci_high"],
                     "t": t, "p_t": p_t, "w": w, "p_wilcoxon": p_w})
     return _sorted(out)
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjusted p-values, in the order given: with the m
+    finite p sorted, p_(1) <= ... <= p_(m), the i-th becomes
+    max over j <= i of min(1, (m - j + 1) p_(j)) (monotone in p, capped at
+    1). NaN p-values (tests that could not be made) stay NaN and do not
+    count in m."""
+    p = np.asarray(p_values, float)
+    adjusted = np.full(p.shape, np.nan)
+    finite = np.flatnonzero(np.isfinite(p))
+    order = finite[np.argsort(p[finite], kind="stable")]
+    scaled = (len(order) - np.arange(len(order))) * p[order]
+    adjusted[order] = np.minimum(1.0, np.maximum.accumulate(scaled))
+    return adjusted
+
+
+def family_comparisons(conditions, focal=None) -> list[tuple[str, str]]:
+    """(focal strategy, other condition) of every comparison of the
+    family among ``conditions`` (``FOCAL_COMPARISONS`` by default), each
+    pair of conditions once."""
+    focal = FOCAL_COMPARISONS if focal is None else focal
+    pairs, seen = [], set()
+    for reference, versus in focal.items():
+        if reference not in conditions:
+            continue
+        for other in condition_order(conditions):
+            pair = frozenset((reference, other))
+            if other == reference or pair in seen or (
+                    versus is not None and other not in versus):
+                continue
+            seen.add(pair)
+            pairs.append((reference, other))
+    return pairs
+
+
+HOLM_COLUMNS = {"p": "p_holm", "p_t": "p_t_holm",
+                "p_wilcoxon": "p_wilcoxon_holm"}
+"""Raw p column -> the column of its Holm-corrected value."""
+
+
+def family_tests(rows, value: str = "objects_placed", focal=None
+                 ) -> list[dict]:
+    """Every comparison of the study's family (``family_comparisons``) at
+    every (factor, level, sensitivity): the Welch test (``p``, its interval
+    ``ci_low``/``ci_high``), the paired tests (``paired_difference``,
+    ``paired_ci_low``/``high``, ``n_pairs``, ``t_paired``, ``p_t``,
+    ``p_wilcoxon``), and each p's Holm-corrected value over the family of
+    its kind (``HOLM_COLUMNS``)."""
+    good = ok_rows(rows)
+    pairs = family_comparisons({r["condition"] for r in good}, focal)
+    out = []
+    for reference in dict.fromkeys(r for r, _ in pairs):
+        others = {o for r, o in pairs if r == reference}
+        paired = {_test_key(t): t for t in paired_tests(good, reference,
+                                                        value)}
+        for test in welch_tests(good, reference, value):
+            if test["condition"] not in others:
+                continue
+            twin = paired[_test_key(test)]
+            out.append({**test, "n_pairs": twin["n_pairs"],
+                        "paired_difference": twin["mean_difference"],
+                        "paired_ci_low": twin["ci_low"],
+                        "paired_ci_high": twin["ci_high"],
+                        "t_paired": twin["t"], "p_t": twin["p_t"],
+                        "w": twin["w"], "p_wilcoxon": twin["p_wilcoxon"]})
+    for raw, corrected in HOLM_COLUMNS.items():
+        for test, p in zip(out, holm([t[raw] for t in out])):
+            test[corrected] = float(p)
+    references = list(dict.fromkeys(r for r, _ in pairs))
+    conditions = condition_order({t["condition"] for t in out})
+    return sorted(out, key=lambda t: (
+        references.index(t["reference"]), t["factor"],
+        level_order(t["level"]), t["sensitivity"],
+        conditions.index(t["condition"])))
+
+
+def _test_key(test):
+    return tuple(test[f] for f in COMPARISON_FIELDS) + (test["condition"],)
 
 
 def map_cells(rows, reference: str = "reward",
               baselines=("random", "round_robin"),
               value: str = "objects_placed") -> list[dict]:
-    """Per (level, sensitivity) cell of a map study: ``reference``'s mean
-    minus the mean of the better of ``baselines`` in that cell, with the
-    two-tailed Welch and paired-t p-values of that comparison. Cells where
-    the reference or every baseline has no trial are left out."""
-    means = {(e["level"], e["sensitivity"], e["condition"]): e
+    """One record per (level, sensitivity, baseline) of a map study:
+    ``reference``'s mean minus the baseline's, both n, the Welch 95%
+    interval of the difference and the paired one, and the two-tailed
+    Welch and paired-t p with their Holm-corrected values over the study's
+    family (``family_tests``: every reference-baseline test of the map).
+    Every baseline is compared in every cell, never only the better one.
+    Cells where the reference or the baseline has no trial are left out."""
+    means = {(e["level"], e["sensitivity"], e["condition"]): e["mean"]
              for e in condition_stats(rows, value) if e["n"]}
-    welch = {(t["level"], t["sensitivity"], t["condition"]): t
-             for t in welch_tests(rows, reference, value)}
-    paired = {(t["level"], t["sensitivity"], t["condition"]): t
-              for t in paired_tests(rows, reference, value)}
     out = []
-    for (level, sensitivity, condition), ours in means.items():
-        if condition != reference:
-            continue
-        rivals = [(means[(level, sensitivity, b)]["mean"], b)
-                  for b in baselines if (level, sensitivity, b) in means]
-        if not rivals:
-            continue
-        best_mean, best = max(rivals)
-        key = (level, sensitivity, best)
-        out.append({"level": level, "sensitivity": sensitivity,
-                    "reference_mean": ours["mean"], "best_baseline": best,
-                    "best_baseline_mean": best_mean,
-                    "difference": ours["mean"] - best_mean,
-                    "p_welch": welch[key]["p"], "p_paired": paired[key]["p_t"],
-                    "n": ours["n"]})
+    for test in family_tests(rows, value, {reference: tuple(baselines)}):
+        key = (test["level"], test["sensitivity"])
+        out.append({
+            "level": test["level"], "sensitivity": test["sensitivity"],
+            "baseline": test["condition"],
+            "reference_mean": means[key + (reference,)],
+            "baseline_mean": means[key + (test["condition"],)],
+            "difference": test["mean_difference"],
+            "n_reference": test["n_reference"], "n_baseline": test["n_other"],
+            "ci_low": test["ci_low"], "ci_high": test["ci_high"],
+            "n_pairs": test["n_pairs"],
+            "paired_ci_low": test["paired_ci_low"],
+            "paired_ci_high": test["paired_ci_high"],
+            "p_welch": test["p"], "p_welch_holm": test["p_holm"],
+            "p_paired": test["p_t"], "p_paired_holm": test["p_t_holm"]})
     return sorted(out, key=lambda c: (level_order(c["level"]),
-                                      c["sensitivity"]))
+                                      c["sensitivity"],
+                                      list(baselines).index(c["baseline"])))

@@ -18,14 +18,15 @@ from gazedrake.experiment import hand_eye
 from gazedrake.experiment.figures import plot_map, plot_paper
 from gazedrake.experiment.report import _p_text, _table, markdown_report
 from gazedrake.experiment.results_file import CHECK_FIELD, COLUMNS
-from gazedrake.experiment.specs import parse_map_level
+from gazedrake.experiment.specs import charged_nothing, parse_map_level, run_level
 from gazedrake.experiment.statistics import (
+    COPIED_FROM,
     condition_order,
     condition_stats,
+    family_tests,
     level_order,
     map_cells,
     ok_rows,
-    welch_tests,
 )
 
 
@@ -49,21 +50,58 @@ def _levels(rows):
     return sorted({r["level"] for r in rows}, key=level_order)
 
 
-def write_fig5(rows, folder: Path, title: str, ceiling=None) -> list[Path]:
-    """summary.md (the study's tables, per decision-time condition), one
-    Fig. 5-style figure per decision-time condition, results.csv."""
+def with_uncharged_copies(rows) -> list[dict]:
+    """The rows of a fig5 study, plus, for every trial a condition ran once
+    for all the levels that charge it nothing (``specs.run_level``), a
+    copy at each other such level of the study that has no row of its own
+    for it, marked ``COPIED_FROM`` the level it ran at."""
+    levels = _levels(rows)
+    have = {(r["condition"], r["sensitivity"], r["seed"], r["level"])
+            for r in rows}
+    copies = [{**r, "level": level, COPIED_FROM: r["level"]}
+              for r in rows for level in levels
+              if level != r["level"] and charged_nothing(r["strategy"], level)
+              and run_level(r["strategy"], level, levels) == r["level"]
+              and (r["condition"], r["sensitivity"], r["seed"], level)
+              not in have]
+    return rows + copies
+
+
+def shared_trials_text(rows) -> str:
+    """Which conditions of ``with_uncharged_copies(rows)`` are reported
+    from trials run at another level ("" if none)."""
+    shared = {}
+    for r in rows:
+        if COPIED_FROM in r:
+            shared.setdefault((r[COPIED_FROM], r["level"]), set()).add(
+                r["condition"])
+    return " ".join(
+        f"{', '.join(condition_order(conditions))}: charged no decision "
+        f"time under either {ran} or {level}, so their trials are the same "
+        f"under both; they ran once, under {ran}, and are reported under "
+        "both." for (ran, level), conditions in sorted(shared.items()))
+
+
+def write_fig5(rows, folder: Path, title: str) -> list[Path]:
+    """summary.md (the study's tables, per decision-time condition, with
+    every condition charged nothing reported under every level that
+    charges it nothing), one Fig. 5-style figure per decision-time
+    condition, results.csv (the trials that ran)."""
     folder.mkdir(parents=True, exist_ok=True)
+    reported = with_uncharged_copies(rows)
+    tests = family_tests(reported)
     figures = []
-    for level in _levels(rows):
-        subset = [r for r in rows if r["level"] == level]
+    for level in _levels(reported):
+        subset = [r for r in reported if r["level"] == level]
         stats = condition_stats(subset)
         if not any(e["n"] for e in stats):
             continue
         figure = folder / f"objects_placed_decision_time_{level}.png"
-        plot_paper(stats, welch_tests(subset), figure,
-                   f"{title}, decision time: {level}", ceiling=ceiling)
+        plot_paper(stats, [t for t in tests if t["level"] == level], figure,
+                   f"{title}, decision time: {level}")
         figures.append(figure)
-    report = markdown_report(rows, title=title)
+    report = markdown_report(reported, title=title,
+                             notes=shared_trials_text(reported))
     report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
     (folder / "summary.md").write_text(report + "\n")
     write_trial_csv(rows, folder / "results.csv")
@@ -71,25 +109,32 @@ def write_fig5(rows, folder: Path, title: str, ceiling=None) -> list[Path]:
 
 
 def markdown_map(cells) -> str:
-    """The map's table: one line per (fov, noise, sensitivity) cell."""
+    """The map's table: one line per (noise, fov, sensitivity, baseline)
+    cell, with both intervals and the raw and Holm p of both tests."""
     return _table(
-        ["fov (deg)", "noise", "sensitivity (cm)", "n", "reward",
-         "best baseline", "its mean", "difference", "p (Welch)",
-         "p (paired t)"],
-        [[f"{parse_map_level(c['level'])[0]:g}",
-          f"{parse_map_level(c['level'])[1]:g}",
-          f"{c['sensitivity'] * 100:g}", str(c["n"]),
-          f"{c['reference_mean']:.2f}", c["best_baseline"],
-          f"{c['best_baseline_mean']:.2f}", f"{c['difference']:+.2f}",
-          _p_text(c["p_welch"]), _p_text(c["p_paired"])]
+        ["noise", "fov (deg)", "sensitivity (cm)", "baseline",
+         "n (reward/baseline)", "reward", "baseline mean", "difference",
+         "95% CI (Welch)", "p (Welch)", "Holm p (Welch)", "95% CI (paired)",
+         "p (paired t)", "Holm p (paired t)"],
+        [[f"{parse_map_level(c['level'])[1]:g}",
+          f"{parse_map_level(c['level'])[0]:g}",
+          f"{c['sensitivity'] * 100:g}", c["baseline"],
+          f"{c['n_reference']}/{c['n_baseline']}",
+          f"{c['reference_mean']:.2f}", f"{c['baseline_mean']:.2f}",
+          f"{c['difference']:+.2f}",
+          f"[{c['ci_low']:+.2f}, {c['ci_high']:+.2f}]",
+          _p_text(c["p_welch"]), _p_text(c["p_welch_holm"]),
+          f"[{c['paired_ci_low']:+.2f}, {c['paired_ci_high']:+.2f}]",
+          _p_text(c["p_paired"]), _p_text(c["p_paired_holm"])]
          for c in sorted(cells, key=lambda c: (
              parse_map_level(c["level"])[1],
-             parse_map_level(c["level"])[0], c["sensitivity"]))])
+             parse_map_level(c["level"])[0], c["sensitivity"],
+             c["baseline"]))])
 
 
 def write_map(rows, folder: Path, title: str) -> Path | None:
     """summary.md (cells table, then the per-condition tables),
-    map.png (one figure: a heatmap per noise level), results.csv."""
+    map.png (a heatmap per noise level and baseline), results.csv."""
     folder.mkdir(parents=True, exist_ok=True)
     cells = map_cells(rows)
     figure = None
@@ -97,9 +142,11 @@ def write_map(rows, folder: Path, title: str) -> Path | None:
         figure = folder / "map.png"
         plot_map(cells, figure, title)
     parts = [f"# {title}", "",
-             "Reward minus the better of random and round_robin in each "
-             "cell (objects placed per trial, means), with the two-tailed "
-             "Welch and paired t-test of that comparison.", "",
+             "Reward minus each baseline in each cell (objects placed per "
+             "trial, means), with the 95% intervals of the difference and "
+             "the two-tailed Welch and paired t-tests; Holm p: corrected "
+             f"over the map's family of {len(cells)} reward-baseline tests "
+             "of each kind (every cell, both baselines).", "",
              markdown_map(cells), ""]
     if figure is not None:
         parts += [f"![map]({figure.name})", ""]
