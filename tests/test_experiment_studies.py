@@ -119,18 +119,31 @@ def test_the_learn_command_makes_a_model_file(tmp_path):
 # --- hand-eye timing on a synthetic log ------------------------------------
 
 GRASP_SITE = [0.25, -0.10, 0.02]
+SEARCH_SITE = [0.25, 0.12, 0.02]
 ELSEWHERE = [0.27, 0.0, 0.02]
+CENTRE = hand_eye.PRINCIPAL_POINT_PX
 
 
 def _synthetic_events():
-    """One reach gaze leads and leaves after the grasp, one reach gaze
-    never visits, one reach with no grasp after it; an object released
-    onto the table is looked for at its new place."""
+    """Reach 1: gaze foveates the target before the hand and stays past
+    the grasp's end. Reach 2: the only look is aimed at the target's spawn
+    position but its image holds the target 11 px off the centre (not
+    foveated). Reach 3 (the object re-placed, no grasp after): one
+    foveating fixation of zero dwell (the next command comes as it
+    settles), before the hand arrives."""
     e = []
+    count = [0]
 
-    def fixation(t, point, settle):
-        e.append({"time": t, "event": "fixation_start", "point": point,
+    def fixation(t, point, settle, seen=None):
+        count[0] += 1
+        e.append({"time": t, "event": "fixation_start",
+                  "fixation": count[0], "point": point,
                   "settle_time": settle})
+        seen = seen or {}
+        e.append({"time": settle, "event": "fixation",
+                  "fixation": count[0], "point": point, "seen": list(seen),
+                  "pixels": [500] * len(seen),
+                  "centroids": [list(c) for c in seen.values()]})
 
     def option(arm, name, target, t0, t1, success=True):
         e.append({"time": t0, "event": "option_start", "arm": arm,
@@ -138,24 +151,29 @@ def _synthetic_events():
         e.append({"time": t1, "event": "option_end", "arm": arm,
                   "option": name, "target": target, "success": success})
 
+    def near(du, dv=0.0):
+        return (CENTRE[0] + du, CENTRE[1] + dv)
+
     e.append({"time": 0.0, "event": "spawn", "entity": 2,
               "position": GRASP_SITE})
     e.append({"time": 0.0, "event": "spawn", "entity": 3,
-              "position": [0.25, 0.12, 0.02]})
-    fixation(0.0, ELSEWHERE, 0.75)
+              "position": SEARCH_SITE})
+    fixation(0.0, ELSEWHERE, 0.75, {2: (50.0, 100.0)})
     option("right", "moveToObject", 2, 0.5, 3.0)        # reach 1
-    fixation(1.0, [0.251, -0.099, 0.02], 1.5)            # gaze arrives 1.5
-    fixation(2.0, [0.249, -0.101, 0.02], 2.3)            # same visit
+    fixation(1.0, GRASP_SITE, 1.5, {2: near(1.0, 1.0)})  # gaze arrives 1.5
+    fixation(2.0, GRASP_SITE, 2.3, {2: near(-1.0, -1.0)})   # same visit
     option("right", "graspObject", 2, 3.0, 6.0)
-    fixation(6.5, ELSEWHERE, 7.0)                        # gaze leaves 6.5
-    option("left", "moveToObject", 3, 7.0, 9.5)          # reach 2: unseen
+    fixation(6.5, ELSEWHERE, 7.0, {2: (100.0, 119.0)})   # gaze leaves 6.5
+    option("left", "moveToObject", 3, 7.0, 9.5)          # reach 2
+    fixation(8.0, SEARCH_SITE, 8.5, {3: near(11.0)})     # not foveated
     option("left", "graspObject", 3, 9.5, 12.0, success=False)
+    fixation(12.5, ELSEWHERE, 13.0)
     e.append({"time": 20.0, "event": "release", "entity": 2,
               "outcome": "on_table", "palm": [0.22, -0.15, 0.08]})
     option("right", "moveToObject", 2, 21.0, 23.0)       # reach 3
-    fixation(22.0, [0.22, -0.15, 0.02], 22.5)
+    fixation(22.0, [0.22, -0.15, 0.02], 22.5, {2: near(0.0, 5.0)})
+    fixation(22.5, ELSEWHERE, 23.25)                     # zero dwell
     option("right", "moveToTable", -1, 23.0, 25.0)       # no grasp
-    fixation(24.0, ELSEWHERE, 24.75)
     return sorted(e, key=lambda x: x["time"])
 
 
@@ -166,25 +184,55 @@ def test_hand_eye_timing_of_a_synthetic_log_has_the_known_answers():
     assert first["hand_arrival"] == 3.0 and first["grasp_end"] == 6.0
     assert first["arrival"] == pytest.approx(1.5 - 3.0)
     assert first["departure"] == pytest.approx(6.5 - 6.0)
-    assert first["gaze_on_at_hand_arrival"] and first["grasp_held"]
+    assert first["dwell"] == pytest.approx(6.0 - 1.5)
+    assert first["gaze_on_at_hand_arrival"] and first["gaze_on_at_grasp_end"]
+    assert first["last_image_at_hand_arrival"] and first["grasp_held"]
+    assert first["last_image_at_grasp_end"]
+    # a look aimed at the spawn position that did not foveate the target
     assert math.isnan(unseen["arrival"]) and math.isnan(unseen["departure"])
-    assert not unseen["grasp_held"]
+    assert not unseen["grasp_held"] and unseen["dwell"] == 0.0
+    assert not unseen["last_image_at_hand_arrival"]
     assert no_grasp["arrival"] == pytest.approx(22.5 - 23.0)
+    assert no_grasp["dwell"] == 0.0
+    assert not no_grasp["gaze_on_at_hand_arrival"]   # gaze has moved on
+    assert no_grasp["last_image_at_hand_arrival"]    # but saw it last
     assert math.isnan(no_grasp["grasp_end"])
     assert math.isnan(no_grasp["departure"])
+    assert not no_grasp["gaze_on_at_grasp_end"]
     summary = hand_eye.timing_summary(reaches)
     assert summary["reaches"] == 3
     assert summary["fraction_gaze_visited"] == pytest.approx(2 / 3)
     assert summary["fraction_gaze_led"] == 1.0
+    assert summary["fraction_on_at_hand_arrival"] == pytest.approx(1 / 3)
+    assert summary["fraction_on_at_grasp_end"] == pytest.approx(1 / 2)
+    assert summary["fraction_last_image_at_hand_arrival"] == \
+        pytest.approx(2 / 3)
     assert summary["fraction_left_after_grasp"] == 1.0
     assert summary["departure_median"] == pytest.approx(0.5)
 
 
-def test_a_smaller_radius_misses_a_fixation_beside_the_target():
+def test_a_smaller_foveal_radius_misses_a_fixation_beside_the_centre():
     events = _synthetic_events()
-    wide = hand_eye.reach_timings(events, radius=0.03)[0]
-    tight = hand_eye.reach_timings(events, radius=0.001)[0]
-    assert np.isfinite(wide["arrival"]) and math.isnan(tight["arrival"])
+    wide = hand_eye.reach_timings(events, radius_px=12.0)
+    tight = hand_eye.reach_timings(events, radius_px=1.0)
+    assert np.isfinite(wide[0]["arrival"]) and np.isfinite(wide[1]["arrival"])
+    assert math.isnan(tight[0]["arrival"])
+
+
+def test_a_log_without_pixel_positions_is_refused():
+    events = [{k: v for k, v in e.items() if k != "centroids"}
+              for e in _synthetic_events()]
+    with pytest.raises(ValueError, match="centroids"):
+        hand_eye.reach_timings(events)
+
+
+def test_the_foveal_radius_is_one_degree_of_the_scenarios_camera():
+    from gazedrake.perception.triangulation import intrinsics_from_camera_config
+    intrinsics = intrinsics_from_camera_config(
+        scenario_module.Scenario().camera)
+    assert hand_eye.PRINCIPAL_POINT_PX == (intrinsics.cx, intrinsics.cy)
+    assert hand_eye.FOVEAL_RADIUS_PX == pytest.approx(
+        intrinsics.fy * math.tan(math.radians(1.0)), abs=0.05)
 
 
 def test_every_log_form_reads_to_the_same_events(tmp_path):

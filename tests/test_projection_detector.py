@@ -105,6 +105,10 @@ def test_projection_agrees_with_the_rendered_label_image():
         whole = [(p, q) for p, q in zip(a["pixels"], b["pixels"]) if p > 300]
         for p, q in whole:
             assert q == pytest.approx(p, rel=0.25)
+        assert len(a["centroids"]) == len(a["seen"])   # logged per entity
+        for p, ca, cb in zip(a["pixels"], a["centroids"], b["centroids"]):
+            if p > 300:
+                assert np.hypot(*np.subtract(ca, cb)) < 2.0
 
 
 def _aimed_at(point):

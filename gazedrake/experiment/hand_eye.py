@@ -14,13 +14,19 @@ measures the same two times:
   minus the end of the grasp (graspObject's end); NaN when no grasp
   followed the reach.
 
-Gaze is "on" the target during a fixation whose point lies within
-``radius`` of the target's true position in the table plane, from the
-moment the gaze settles until the next fixation command; consecutive
-fixations on the target are one visit. The true position is the object's
-spawn position, or where it was last let go on the table. Targets, spawns
-and releases name objects by entity id (``trial_log.ID_LEGEND``). Pure
-Python and numpy: no Drake.
+Gaze is "on" the target from what the eye saw: during a settled fixation
+whose image held the target's blob within ``FOVEAL_RADIUS_PX`` of the
+principal point (the detector's ``fixation`` record: entities seen and
+their pixel centroids), for its dwell, from the moment the gaze settles
+(the image is taken) until the next fixation command (which comes after
+the decision time, if any; at zero decision time the dwell is zero and a
+visit lasts only while consecutive fixations all foveate the target);
+consecutive such fixations are one visit. A fixation aimed near the target
+that did not foveate it (a search look at a spawn region, or a look at a
+belief that was off) is not a visit. Targets and detections name objects
+by entity id (``trial_log.ID_LEGEND``). Also reported: whether gaze was on
+the target at the hand's arrival and at the grasp's end, and whether the
+last image taken before each foveated it. Pure Python and numpy: no Drake.
 """
 
 import gzip
@@ -29,10 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
-DEFAULT_RADIUS = 0.03
-"""Gaze within this distance (m) of an object's centre in the table plane
-is on it: the object's radius (2 cm) plus 1 cm. Our choice; the human
-study used landmark zones around each contact site."""
+FOVEAL_RADIUS_PX = 6.0
+"""A blob whose centroid lies within this many pixels of the principal
+point is foveated: 1 degree, the radius of the central fovea people fixate
+with (about the central 2 degrees of the visual field), at the iCub
+camera's 320x240 and 38.6 degrees vertical field of view (fy = 342.7 px,
+so 6.0 px per degree at the image centre). Chosen for that reason, before
+looking at results. There the centroid's noise is still below 1 px
+(``triangulation.NoiseModel``: 0.3 px + 20 px x 6 / 199)."""
+
+PRINCIPAL_POINT_PX = (159.0, 119.0)
+"""(u, v) of the optical axis in the scenario's images
+(``triangulation.intrinsics_from_camera_config`` of the default camera):
+the centre the foveal radius is measured from."""
 
 HUMAN_REFERENCE = (
     "Johansson RS, Westling G, Bäckström A, Flanagan JR (2001) Eye-hand "
@@ -71,28 +86,55 @@ LOG_FRAME_KINDS = ("header", "summary")
 """Lines of a JSON-lines log that are not events of the trial."""
 
 
-def fixation_intervals(events, end_time=None) -> list[tuple]:
-    """(settled, left, point xy) of every fixation: from the gaze settling
-    on its point until the next fixation command (or ``end_time``, default
-    the last event's time)."""
+def fixations_seen(events, end_time=None) -> list[dict]:
+    """Every fixation command in order, with ``settled`` (when its image
+    was taken; None if the gaze never settled on it), ``left`` (the next
+    fixation command, or ``end_time``, default the last event's time) and
+    ``centroids`` (entity id -> (u, v) of its blob in the image). Raises
+    ValueError on a log whose fixation records carry no centroids (made
+    before the detector logged them: run the trial again)."""
+    images = {}
+    for e in events:
+        if e["event"] == "fixation":
+            if "centroids" not in e:
+                raise ValueError(
+                    "this trial log's fixation records have no pixel "
+                    "centroids (made before the detector logged them): "
+                    "run the trial again")
+            images[e["fixation"]] = e
     starts = [e for e in events if e["event"] == "fixation_start"]
     last = end_time if end_time is not None else max(
         (e["time"] for e in events), default=0.0)
     out = []
     for this, following in zip(starts, starts[1:] + [None]):
-        left = following["time"] if following is not None else last
-        settled = min(this["settle_time"], left)
-        out.append((settled, left, np.asarray(this["point"][:2], float)))
+        image = images.get(this.get("fixation"))
+        out.append({
+            "settled": None if image is None else image["time"],
+            "left": following["time"] if following is not None else last,
+            "centroids": {} if image is None else dict(zip(
+                image["seen"], (tuple(c) for c in image["centroids"])))})
     return out
 
 
-def gaze_visits(fixations, xy, radius=DEFAULT_RADIUS) -> list[tuple]:
-    """(arrival, departure) of each visit of the gaze to ``xy``: runs of
-    consecutive fixations within ``radius`` of it."""
+def foveates(fixation, entity, radius_px=FOVEAL_RADIUS_PX) -> bool:
+    """Whether the fixation's image held ``entity`` within ``radius_px``
+    of the principal point."""
+    centroid = fixation["centroids"].get(entity)
+    return centroid is not None and float(np.hypot(
+        centroid[0] - PRINCIPAL_POINT_PX[0],
+        centroid[1] - PRINCIPAL_POINT_PX[1])) <= radius_px
+
+
+def gaze_visits(fixations, entity, radius_px=FOVEAL_RADIUS_PX
+                ) -> list[tuple]:
+    """(arrival, departure) of each visit of the gaze to ``entity``: runs
+    of consecutive fixations that foveated it, from the first one's
+    settling to the last one's end of dwell."""
     visits, current = [], None
-    for settled, left, point in fixations:
-        if np.linalg.norm(point - xy) <= radius:
-            current = (current[0] if current else settled, left)
+    for fixation in fixations:
+        if foveates(fixation, entity, radius_px):
+            current = (current[0] if current else fixation["settled"],
+                       fixation["left"])
         elif current:
             visits.append(current)
             current = None
@@ -101,23 +143,13 @@ def gaze_visits(fixations, xy, radius=DEFAULT_RADIUS) -> list[tuple]:
     return visits
 
 
-def _object_positions(events):
-    """entity id -> [(time, xy)]: where each object was put on the
-    table."""
-    places = {}
-    for e in events:
-        if e["event"] == "spawn":
-            places.setdefault(e["entity"], []).append(
-                (e["time"], np.asarray(e["position"][:2], float)))
-        elif e["event"] == "release" and e.get("outcome") == "on_table":
-            places.setdefault(e["entity"], []).append(
-                (e["time"], np.asarray(e["palm"][:2], float)))
-    return places
-
-
-def _position_at(places, entity, time):
-    known = [xy for t, xy in places.get(entity, []) if t <= time]
-    return known[-1] if known else None
+def last_image_foveated(fixations, entity, time,
+                        radius_px=FOVEAL_RADIUS_PX) -> bool:
+    """Whether the last image taken at or before ``time`` foveated
+    ``entity`` (the gaze may have left since: what the eye last saw)."""
+    taken = [f for f in fixations
+             if f["settled"] is not None and f["settled"] <= time]
+    return bool(taken) and foveates(taken[-1], entity, radius_px)
 
 
 def _options(events, arm):
@@ -138,51 +170,64 @@ def _options(events, arm):
     return out
 
 
-def reach_timings(events, radius=DEFAULT_RADIUS, end_time=None
+def _grasp_after(options, i, target):
+    """(end time, held) of the graspObject on ``target`` that follows
+    option ``i``, or (NaN, False)."""
+    if i + 1 < len(options):
+        start, end = options[i + 1]
+        if (start["option"] == "graspObject" and end is not None
+                and start["target"] == target):
+            return end["time"], bool(end["success"])
+    return np.nan, False
+
+
+def reach_timings(events, radius_px=FOVEAL_RADIUS_PX, end_time=None
                   ) -> list[dict]:
     """One record per finished reach (moveToObject to an object) of a
     trial: arm, target, times of the reach's start, the hand's arrival and
     the grasp's end (NaN if no graspObject on the same target followed),
-    whether the grasp held, and ``arrival`` and ``departure`` as in the
-    module docstring (NaN when gaze never visited the target in the
-    window), plus ``gaze_on_at_hand_arrival``."""
-    fixations = fixation_intervals(events, end_time)
-    places = _object_positions(events)
+    whether the grasp held, ``arrival`` and ``departure`` as in the module
+    docstring (NaN when gaze never visited the target in the window),
+    ``dwell`` (the time gaze was on it in the window), whether gaze was on
+    it at the hand's arrival and at the grasp's end, and whether the last
+    image before each foveated it."""
+    fixations = fixations_seen(events, end_time)
     visits_of = {}
-    """(target, its position) -> the gaze's visits there: re-reaches of
-    one target share them."""
+    """target -> the gaze's visits to it: re-reaches share them."""
     out = []
     for arm in sorted({e["arm"] for e in events
                        if e["event"] == "option_start"}):
         options = _options(events, arm)
         for i, (start, end) in enumerate(options):
-            if start["option"] != "moveToObject" or end is None:
+            if start["option"] != "moveToObject" or end is None \
+                    or start["target"] < 0:
                 continue
-            xy = _position_at(places, start["target"], start["time"])
-            if xy is None:
-                continue
-            grasp_end, held = np.nan, False
-            if i + 1 < len(options):
-                g_start, g_end = options[i + 1]
-                if (g_start["option"] == "graspObject" and g_end is not None
-                        and g_start["target"] == start["target"]):
-                    grasp_end, held = g_end["time"], bool(g_end["success"])
+            target = start["target"]
+            grasp_end, held = _grasp_after(options, i, target)
             hand = end["time"]
-            window_end = grasp_end if np.isfinite(grasp_end) else hand
-            key = (start["target"], xy.tobytes())
-            if key not in visits_of:
-                visits_of[key] = gaze_visits(fixations, xy, radius)
-            visits = [v for v in visits_of[key]
+            grasped = bool(np.isfinite(grasp_end))
+            window_end = grasp_end if grasped else hand
+            if target not in visits_of:
+                visits_of[target] = gaze_visits(fixations, target, radius_px)
+            visits = [v for v in visits_of[target]
                       if v[1] >= start["time"] and v[0] <= window_end]
             out.append({
-                "arm": arm, "target": start["target"],
+                "arm": arm, "target": target,
                 "reach_start": start["time"], "hand_arrival": hand,
                 "grasp_end": grasp_end, "grasp_held": held,
                 "arrival": visits[0][0] - hand if visits else np.nan,
                 "departure": (visits[-1][1] - grasp_end if visits
                               else np.nan),
+                "dwell": sum(min(d, window_end) - max(a, start["time"])
+                             for a, d in visits),
                 "gaze_on_at_hand_arrival": any(a <= hand <= d
-                                               for a, d in visits)})
+                                               for a, d in visits),
+                "gaze_on_at_grasp_end": grasped and any(
+                    a <= grasp_end <= d for a, d in visits),
+                "last_image_at_hand_arrival": last_image_foveated(
+                    fixations, target, hand, radius_px),
+                "last_image_at_grasp_end": grasped and last_image_foveated(
+                    fixations, target, grasp_end, radius_px)})
     return sorted(out, key=lambda r: r["reach_start"])
 
 
@@ -191,7 +236,11 @@ def timing_summary(reaches) -> dict:
     arrival = np.array([r["arrival"] for r in reaches], float)
     departure = np.array([r["departure"] for r in reaches], float)
     seen = np.isfinite(arrival)
+    every = np.ones_like(seen)
     grasped = np.isfinite([r["grasp_end"] for r in reaches])
+
+    def flags(name):
+        return np.array([r[name] for r in reaches], bool)
 
     def median(x):
         x = x[np.isfinite(x)]
@@ -202,40 +251,58 @@ def timing_summary(reaches) -> dict:
             else float("nan")
 
     return {"reaches": len(reaches),
-            "fraction_gaze_visited": fraction(seen, np.ones_like(seen)),
+            "fraction_gaze_visited": fraction(seen, every),
             "fraction_gaze_led": fraction(arrival < 0, seen),
             "fraction_on_at_hand_arrival": fraction(
-                np.array([r["gaze_on_at_hand_arrival"] for r in reaches],
-                         bool), np.ones_like(seen)),
+                flags("gaze_on_at_hand_arrival"), every),
+            "fraction_on_at_grasp_end": fraction(
+                flags("gaze_on_at_grasp_end"), grasped),
+            "fraction_last_image_at_hand_arrival": fraction(
+                flags("last_image_at_hand_arrival"), every),
+            "fraction_last_image_at_grasp_end": fraction(
+                flags("last_image_at_grasp_end"), grasped),
+            "dwell_median": median(np.array(
+                [r["dwell"] for r in reaches], float)[seen]),
             "arrival_median": median(arrival),
             "departure_median": median(departure[grasped]),
             "fraction_left_after_grasp": fraction(
                 departure > 0, grasped & np.isfinite(departure))}
 
 
-def markdown_hand_eye(summaries: dict, radius=DEFAULT_RADIUS) -> str:
+def markdown_hand_eye(summaries: dict, radius_px=FOVEAL_RADIUS_PX) -> str:
     """The table of ``{label: timing_summary}`` and the human reference."""
     def cell(value, scale=1.0, digits=2):
         return "n/a" if not np.isfinite(value) else \
             f"{value * scale:.{digits}f}"
-    head = ["condition", "reaches", "gaze visited target", "gaze led hand",
-            "gaze on target at hand arrival",
-            "arrival - hand arrival, median (s)",
-            "departure - grasp end, median (s)", "left after grasp end"]
+    columns = (
+        ("gaze visited target", "fraction_gaze_visited"),
+        ("gaze led hand", "fraction_gaze_led"),
+        ("on target at hand arrival", "fraction_on_at_hand_arrival"),
+        ("on target at grasp end", "fraction_on_at_grasp_end"),
+        ("last image foveated target at hand arrival",
+         "fraction_last_image_at_hand_arrival"),
+        ("last image foveated target at grasp end",
+         "fraction_last_image_at_grasp_end"),
+        ("dwell on target, median (s)", "dwell_median"),
+        ("arrival - hand arrival, median (s)", "arrival_median"),
+        ("departure - grasp end, median (s)", "departure_median"),
+        ("left after grasp end", "fraction_left_after_grasp"))
+    head = ["condition", "reaches"] + [name for name, _ in columns]
     lines = ["| " + " | ".join(head) + " |",
              "|" + "|".join("---" for _ in head) + "|"]
     for label, s in summaries.items():
-        lines.append("| " + " | ".join([
-            label, str(s["reaches"]),
-            cell(s["fraction_gaze_visited"]), cell(s["fraction_gaze_led"]),
-            cell(s["fraction_on_at_hand_arrival"]),
-            cell(s["arrival_median"]), cell(s["departure_median"]),
-            cell(s["fraction_left_after_grasp"])]) + " |")
+        lines.append("| " + " | ".join(
+            [label, str(s["reaches"])]
+            + [cell(s[key]) for _, key in columns]) + " |")
     return "\n".join([
-        "Fractions are of all reaches (visited, on at hand arrival), of the "
-        "reaches gaze visited (led), and of those followed by a grasp (left "
-        f"after grasp end). Gaze is on a target within {radius * 100:g} cm "
-        "of it in the table plane.", "", *lines, "", HUMAN_FINDINGS,
+        "Gaze is on a target during a settled fixation whose image held "
+        f"the target's centroid within {radius_px:g} px (1 degree) of the "
+        "principal point, from the gaze settling to the next fixation "
+        "command; consecutive such fixations are one visit. Fractions are "
+        "of all reaches (visited, at hand arrival), of the reaches gaze "
+        "visited (led; dwell: time on the target from the reach's start to "
+        "the grasp's end), and of those followed by a grasp (at grasp end, "
+        "left after grasp end).", "", *lines, "", HUMAN_FINDINGS,
         f"Source: {HUMAN_REFERENCE}."])
 
 

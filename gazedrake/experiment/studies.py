@@ -159,14 +159,16 @@ def write_map(rows, folder: Path, title: str) -> Path | None:
 
 REACH_COLUMNS = ("condition", "strategy", "sensitivity", "level", "seed",
                  "arm", "target", "reach_start", "hand_arrival",
-                 "grasp_end", "grasp_held", "arrival", "departure",
-                 "gaze_on_at_hand_arrival")
+                 "grasp_end", "grasp_held", "arrival", "departure", "dwell",
+                 "gaze_on_at_hand_arrival", "gaze_on_at_grasp_end",
+                 "last_image_at_hand_arrival", "last_image_at_grasp_end")
 
 
-def trial_reaches(rows, log_dir: Path, radius=hand_eye.DEFAULT_RADIUS):
+def trial_reaches(rows, log_dir: Path,
+                  radius_px=hand_eye.FOVEAL_RADIUS_PX):
     """Every reach of every good trial whose log is in ``log_dir``, each
-    record with its trial's condition, sensitivity, level and seed; and
-    the number of good trials without a log."""
+    record with its trial's spec id, condition, sensitivity, level and
+    seed; and the number of good trials without a log."""
     reaches, missing = [], 0
     for row in ok_rows(rows):
         path = Path(log_dir) / f"{row['spec_id']}.json.gz"
@@ -174,26 +176,36 @@ def trial_reaches(rows, log_dir: Path, radius=hand_eye.DEFAULT_RADIUS):
             missing += 1
             continue
         events = hand_eye.read_trial_events(path)
-        for reach in hand_eye.reach_timings(events, radius,
+        for reach in hand_eye.reach_timings(events, radius_px,
                                             end_time=row["duration"]):
             reaches.append({**{k: row[k] for k in (
-                "condition", "strategy", "sensitivity", "level", "seed")},
-                **reach})
+                "spec_id", "condition", "strategy", "sensitivity", "level",
+                "seed")}, **reach})
     return reaches, missing
 
 
 def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
-                   radius=hand_eye.DEFAULT_RADIUS) -> list[Path]:
+                   radius_px=hand_eye.FOVEAL_RADIUS_PX) -> list[Path]:
     """summary.md (per decision-time condition and gaze condition, pooled
-    over sensitivities, then per sensitivity), one histogram figure per
-    decision-time condition, reaches.csv (one row per reach)."""
+    over sensitivities, then per sensitivity; a condition charged nothing
+    under both is reported under both, ``with_uncharged_copies``), one
+    histogram figure per decision-time condition, reaches.csv (one row per
+    reach of the trials that ran)."""
     folder.mkdir(parents=True, exist_ok=True)
-    reaches, missing = trial_reaches(rows, log_dir, radius)
+    ran, missing = trial_reaches(rows, log_dir, radius_px)
+    reported = with_uncharged_copies(rows)
+    copies = {}
+    for row in reported:
+        if COPIED_FROM in row:
+            copies.setdefault(row["spec_id"], []).append(row["level"])
+    reaches = ran + [{**r, "level": level} for r in ran
+                     for level in copies.get(r["spec_id"], ())]
     parts = [f"# {title}", "",
-             f"{len(reaches)} reaches from {len(ok_rows(rows)) - missing} "
-             f"trial logs ({missing} good trials had no log).", ""]
+             f"{len(ran)} reaches from {len(ok_rows(rows)) - missing} "
+             f"trial logs ({missing} good trials had no log). "
+             + shared_trials_text(reported), ""]
     figures = []
-    for level in _levels(rows):
+    for level in _levels(reported):
         at_level = [r for r in reaches if r["level"] == level]
         conditions = condition_order({r["condition"] for r in at_level})
         by_condition = {c: [r for r in at_level if r["condition"] == c]
@@ -214,7 +226,7 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
                                "(sensitivities pooled)")
         figures.append(figure)
         parts += [f"## Decision time: {level}", "",
-                  hand_eye.markdown_hand_eye(summaries, radius), "",
+                  hand_eye.markdown_hand_eye(summaries, radius_px), "",
                   f"![{figure.stem}]({figure.name})", ""]
     (folder / "summary.md").write_text("\n".join(parts) + "\n")
     with (folder / "reaches.csv").open("w", newline="") as stream:
@@ -222,6 +234,5 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
         writer.writeheader()
         writer.writerows({k: (round(v, 6) if isinstance(v, float)
                               and np.isfinite(v) else v)
-                          for k, v in r.items()} for r in reaches)
+                          for k, v in r.items()} for r in ran)
     return figures
-

@@ -43,7 +43,13 @@ class _FixationReader(LeafSystem):
     """What both detectors share: once the gaze has settled on a fixation
     not yet read, ``_detect`` says what it sees; the result becomes the
     ``detections`` state and a ``fixation`` log record. A subclass
-    declares its own inputs, then calls ``_DeclareFixationReading``."""
+    declares its own inputs, then calls ``_DeclareFixationReading``.
+
+    The ``fixation`` record names the entities seen, their pixel counts
+    and their true blob centroids (u, v in pixels, to 0.01 px: what the
+    image held, before any noise the triangulator adds), so that an
+    analysis can tell which entity the fixation foveated
+    (``experiment.hand_eye``)."""
 
     def _DeclareFixationReading(self):
         self._gaze = self.DeclareAbstractInputPort("gaze_state",
@@ -81,7 +87,9 @@ class _FixationReader(LeafSystem):
         log = UpdateRecords()
         log.record(time, "fixation", fixation=gaze.fixation_id,
                    point=gaze.point, seen=[d.entity_id for d in detections],
-                   pixels=[d.pixel_count for d in detections])
+                   pixels=[d.pixel_count for d in detections],
+                   centroids=[[round(float(c), 2) for c in d.centroid]
+                              for d in detections])
         log.publish(context, state, self._log_index)
         state.get_mutable_abstract_state(self._index).set_value(DetectionSet(
             gaze.fixation_id, time, gaze.point, frozen_array(head),
