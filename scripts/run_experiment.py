@@ -51,10 +51,13 @@ started on this machine (--scheduler local).
 Writes into the output folder (default out/experiments/<study>):
 results.csv (one row per trial, appended as trials finish; re-running the
 same command resumes), summary.md (per-condition table, Welch and paired
-tests of reward against every other condition), a figure (paper: objects
+tests of reward against every other condition, each p beside its
+Holm-corrected p over the study's family), a figure (paper: objects
 placed per strategy grouped by sensitivity, as Fig. 5; sweeps: objects
 placed against the swept value), logs/ (each trial's event log, gzipped
 JSON) and base_scenario.yaml. Prints the Markdown table at the end.
+--report-only (fig5, map) rewrites the result files from the results.csv
+in --results without running a trial.
 
 Exit codes: 0 done; 1 every trial of a study failed; 2 bad arguments or
 scenario; 130 stopped by Ctrl-C or SIGTERM (finished trials are kept: run

@@ -317,9 +317,12 @@ def test_map_cells_compare_reward_with_every_baseline_in_every_cell(
 def _fig5_rows(levels=("zero", "paper")):
     """Trials as the fig5 grid runs them: reward at every level, the
     baselines (charged nothing) at the first only."""
-    return [{**r, "factor": "decision_time", "level": level}
+    return [{**r, "factor": "decision_time", "level": level,
+             "duration": 300.0, "spec_id": f"{level}{i}",
+             "overrides": f'["arbiter: {{decision_time: {level}}}"]'}
             for level in levels
-            for r in _map_rows() if r["level"] == specs.map_level(30.0, 1.0)
+            for i, r in enumerate(_map_rows())
+            if r["level"] == specs.map_level(30.0, 1.0)
             and specs.run_level(r["strategy"], level, levels) == level]
 
 
@@ -405,3 +408,18 @@ def test_a_map_without_its_models_names_them_and_exit_code_2(tmp_path,
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "0.123" in error
     assert "--learn-models" in error
+
+
+def test_report_only_rewrites_the_result_files_from_results_csv(tmp_path):
+    studies.write_fig5(_fig5_rows(), tmp_path, "synthetic")
+    csv_before = (tmp_path / "results.csv").read_text()
+    (tmp_path / "summary.md").unlink()
+    script = _script()
+    assert script.main(["--study", "fig5", "--report-only", "--results",
+                        str(tmp_path)]) == 0
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| decision_time | paper | 1 | random | 8 |" in summary
+    assert (tmp_path / "results.csv").read_text() == csv_before
+    with pytest.raises(SystemExit) as stop:
+        script.main(["--study", "hand_eye", "--report-only"])
+    assert stop.value.code == 2
