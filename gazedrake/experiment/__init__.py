@@ -13,7 +13,8 @@ two-tailed unpaired t-tests. The modules, by concern:
 - ``runner``: ``run_trials`` on local worker processes or a Dask
   scheduler, with resume, crash recovery and a clean stop on Ctrl-C;
 - ``results_file``: the results CSV, safe against torn rows;
-- ``statistics``: means and confidence intervals, Welch and paired tests;
+- ``statistics``: means and confidence intervals, Welch and paired tests,
+  Holm-corrected over a study's family;
 - ``report`` and ``figures``: the Markdown summary and the plots;
 - ``studies``: the result files of the fig5, map and hand_eye studies;
 - ``hand_eye``: gaze and hand timing per reach from the trial logs.
