@@ -119,18 +119,31 @@ def test_the_learn_command_makes_a_model_file(tmp_path):
 # --- hand-eye timing on a synthetic log ------------------------------------
 
 GRASP_SITE = [0.25, -0.10, 0.02]
+SEARCH_SITE = [0.25, 0.12, 0.02]
 ELSEWHERE = [0.27, 0.0, 0.02]
+CENTRE = hand_eye.PRINCIPAL_POINT_PX
 
 
 def _synthetic_events():
-    """One reach gaze leads and leaves after the grasp, one reach gaze
-    never visits, one reach with no grasp after it; an object released
-    onto the table is looked for at its new place."""
+    """Reach 1: gaze foveates the target before the hand and stays past
+    the grasp's end. Reach 2: the only look is aimed at the target's spawn
+    position but its image holds the target 11 px off the centre (not
+    foveated). Reach 3 (the object re-placed, no grasp after): one
+    foveating fixation of zero dwell (the next command comes as it
+    settles), before the hand arrives."""
     e = []
+    count = [0]
 
-    def fixation(t, point, settle):
-        e.append({"time": t, "event": "fixation_start", "point": point,
+    def fixation(t, point, settle, seen=None):
+        count[0] += 1
+        e.append({"time": t, "event": "fixation_start",
+                  "fixation": count[0], "point": point,
                   "settle_time": settle})
+        seen = seen or {}
+        e.append({"time": settle, "event": "fixation",
+                  "fixation": count[0], "point": point, "seen": list(seen),
+                  "pixels": [500] * len(seen),
+                  "centroids": [list(c) for c in seen.values()]})
 
     def option(arm, name, target, t0, t1, success=True):
         e.append({"time": t0, "event": "option_start", "arm": arm,
@@ -138,24 +151,29 @@ def _synthetic_events():
         e.append({"time": t1, "event": "option_end", "arm": arm,
                   "option": name, "target": target, "success": success})
 
+    def near(du, dv=0.0):
+        return (CENTRE[0] + du, CENTRE[1] + dv)
+
     e.append({"time": 0.0, "event": "spawn", "entity": 2,
               "position": GRASP_SITE})
     e.append({"time": 0.0, "event": "spawn", "entity": 3,
-              "position": [0.25, 0.12, 0.02]})
-    fixation(0.0, ELSEWHERE, 0.75)
+              "position": SEARCH_SITE})
+    fixation(0.0, ELSEWHERE, 0.75, {2: (50.0, 100.0)})
     option("right", "moveToObject", 2, 0.5, 3.0)        # reach 1
-    fixation(1.0, [0.251, -0.099, 0.02], 1.5)            # gaze arrives 1.5
-    fixation(2.0, [0.249, -0.101, 0.02], 2.3)            # same visit
+    fixation(1.0, GRASP_SITE, 1.5, {2: near(1.0, 1.0)})  # gaze arrives 1.5
+    fixation(2.0, GRASP_SITE, 2.3, {2: near(-1.0, -1.0)})   # same visit
     option("right", "graspObject", 2, 3.0, 6.0)
-    fixation(6.5, ELSEWHERE, 7.0)                        # gaze leaves 6.5
-    option("left", "moveToObject", 3, 7.0, 9.5)          # reach 2: unseen
+    fixation(6.5, ELSEWHERE, 7.0, {2: (100.0, 119.0)})   # gaze leaves 6.5
+    option("left", "moveToObject", 3, 7.0, 9.5)          # reach 2
+    fixation(8.0, SEARCH_SITE, 8.5, {3: near(11.0)})     # not foveated
     option("left", "graspObject", 3, 9.5, 12.0, success=False)
+    fixation(12.5, ELSEWHERE, 13.0)
     e.append({"time": 20.0, "event": "release", "entity": 2,
               "outcome": "on_table", "palm": [0.22, -0.15, 0.08]})
     option("right", "moveToObject", 2, 21.0, 23.0)       # reach 3
-    fixation(22.0, [0.22, -0.15, 0.02], 22.5)
+    fixation(22.0, [0.22, -0.15, 0.02], 22.5, {2: near(0.0, 5.0)})
+    fixation(22.5, ELSEWHERE, 23.25)                     # zero dwell
     option("right", "moveToTable", -1, 23.0, 25.0)       # no grasp
-    fixation(24.0, ELSEWHERE, 24.75)
     return sorted(e, key=lambda x: x["time"])
 
 
@@ -166,25 +184,55 @@ def test_hand_eye_timing_of_a_synthetic_log_has_the_known_answers():
     assert first["hand_arrival"] == 3.0 and first["grasp_end"] == 6.0
     assert first["arrival"] == pytest.approx(1.5 - 3.0)
     assert first["departure"] == pytest.approx(6.5 - 6.0)
-    assert first["gaze_on_at_hand_arrival"] and first["grasp_held"]
+    assert first["dwell"] == pytest.approx(6.0 - 1.5)
+    assert first["gaze_on_at_hand_arrival"] and first["gaze_on_at_grasp_end"]
+    assert first["last_image_at_hand_arrival"] and first["grasp_held"]
+    assert first["last_image_at_grasp_end"]
+    # a look aimed at the spawn position that did not foveate the target
     assert math.isnan(unseen["arrival"]) and math.isnan(unseen["departure"])
-    assert not unseen["grasp_held"]
+    assert not unseen["grasp_held"] and unseen["dwell"] == 0.0
+    assert not unseen["last_image_at_hand_arrival"]
     assert no_grasp["arrival"] == pytest.approx(22.5 - 23.0)
+    assert no_grasp["dwell"] == 0.0
+    assert not no_grasp["gaze_on_at_hand_arrival"]   # gaze has moved on
+    assert no_grasp["last_image_at_hand_arrival"]    # but saw it last
     assert math.isnan(no_grasp["grasp_end"])
     assert math.isnan(no_grasp["departure"])
+    assert not no_grasp["gaze_on_at_grasp_end"]
     summary = hand_eye.timing_summary(reaches)
     assert summary["reaches"] == 3
     assert summary["fraction_gaze_visited"] == pytest.approx(2 / 3)
     assert summary["fraction_gaze_led"] == 1.0
+    assert summary["fraction_on_at_hand_arrival"] == pytest.approx(1 / 3)
+    assert summary["fraction_on_at_grasp_end"] == pytest.approx(1 / 2)
+    assert summary["fraction_last_image_at_hand_arrival"] == \
+        pytest.approx(2 / 3)
     assert summary["fraction_left_after_grasp"] == 1.0
     assert summary["departure_median"] == pytest.approx(0.5)
 
 
-def test_a_smaller_radius_misses_a_fixation_beside_the_target():
+def test_a_smaller_foveal_radius_misses_a_fixation_beside_the_centre():
     events = _synthetic_events()
-    wide = hand_eye.reach_timings(events, radius=0.03)[0]
-    tight = hand_eye.reach_timings(events, radius=0.001)[0]
-    assert np.isfinite(wide["arrival"]) and math.isnan(tight["arrival"])
+    wide = hand_eye.reach_timings(events, radius_px=12.0)
+    tight = hand_eye.reach_timings(events, radius_px=1.0)
+    assert np.isfinite(wide[0]["arrival"]) and np.isfinite(wide[1]["arrival"])
+    assert math.isnan(tight[0]["arrival"])
+
+
+def test_a_log_without_pixel_positions_is_refused():
+    events = [{k: v for k, v in e.items() if k != "centroids"}
+              for e in _synthetic_events()]
+    with pytest.raises(ValueError, match="centroids"):
+        hand_eye.reach_timings(events)
+
+
+def test_the_foveal_radius_is_one_degree_of_the_scenarios_camera():
+    from gazedrake.perception.triangulation import intrinsics_from_camera_config
+    intrinsics = intrinsics_from_camera_config(
+        scenario_module.Scenario().camera)
+    assert hand_eye.PRINCIPAL_POINT_PX == (intrinsics.cx, intrinsics.cy)
+    assert hand_eye.FOVEAL_RADIUS_PX == pytest.approx(
+        intrinsics.fy * math.tan(math.radians(1.0)), abs=0.05)
 
 
 def test_every_log_form_reads_to_the_same_events(tmp_path):
@@ -226,47 +274,97 @@ def _map_rows():
     return rows
 
 
-def test_map_cells_and_figure_from_a_synthetic_table(tmp_path):
+def test_map_cells_compare_reward_with_every_baseline_in_every_cell(
+        tmp_path):
     rows = _map_rows()
     cells = map_cells(rows)
-    assert len(cells) == 8
-    led = [c for c in cells if c["p_welch"] < 0.05]
-    assert [(c["level"], c["sensitivity"]) for c in led] == [
-        (specs.map_level(40.0, 2.0), 0.01)]
-    assert led[0]["difference"] == pytest.approx(
-        np.mean([r["objects_placed"] for r in rows
-                 if r["condition"] == "reward" and r["level"] == led[0][
-                     "level"] and r["sensitivity"] == 0.01])
-        - led[0]["best_baseline_mean"])
+    assert len(cells) == 8 * 2            # both baselines in every cell
+    assert {c["baseline"] for c in cells} == {"random", "round_robin"}
     for cell in cells:
-        means = {c: np.mean([r["objects_placed"] for r in rows
-                             if r["condition"] == c and r["level"]
-                             == cell["level"] and r["sensitivity"]
-                             == cell["sensitivity"]])
-                 for c in ("random", "round_robin")}
-        assert cell["best_baseline_mean"] == max(means.values())
+        mean = {c: np.mean([r["objects_placed"] for r in rows
+                            if r["condition"] == c and r["level"]
+                            == cell["level"] and r["sensitivity"]
+                            == cell["sensitivity"]])
+                for c in ("reward", cell["baseline"])}
+        assert cell["difference"] == pytest.approx(
+            mean["reward"] - mean[cell["baseline"]])
+        assert cell["n_reference"] == cell["n_baseline"] == 8
+        assert cell["ci_low"] < cell["difference"] < cell["ci_high"]
+        assert cell["p_welch_holm"] >= cell["p_welch"]
+    led = [c for c in cells if c["p_welch_holm"] < 0.05]
+    assert {(c["level"], c["sensitivity"]) for c in led} == {
+        (specs.map_level(40.0, 2.0), 0.01)}
     fig = map_figure(cells, "synthetic")
     panels = [ax for ax in fig.axes if ax.images]
-    assert len(panels) == 2          # one per noise level
+    assert len(panels) == 2 * 2          # noise levels x baselines
+    assert sorted(ax.get_title() for ax in panels)[0] == \
+        "reward − random, noise x1"
+    assert min(t.get_fontsize() for ax in panels for t in ax.texts) >= 10
+    assert fig.get_figwidth() <= 9.0     # shown at ~900 px, fonts as set
     starred = [t.get_text() for ax in panels for t in ax.texts
                if "*" in t.get_text()]
-    assert len(starred) == 1 and starred[0].startswith("+")
+    assert len(starred) == len(led) and all(t.startswith("+")
+                                            for t in starred)
     studies.write_map(rows, tmp_path, "synthetic")
     for name in ("map.png", "summary.md", "results.csv"):
         assert (tmp_path / name).stat().st_size > 0
-    assert "| 40 | 2 | 1 | 8 |" in (tmp_path / "summary.md").read_text()
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| 2 | 40 | 1 | random | 8/8 |" in summary
+    assert "| 2 | 40 | 1 | round_robin | 8/8 |" in summary
+    assert "family of 16 reward-baseline tests" in summary
 
 
-def test_fig5_results_have_a_figure_per_decision_time(tmp_path):
-    rows = [{**r, "factor": "decision_time", "level": level}
-            for level in ("zero", "measured")
-            for r in _map_rows() if r["level"] == specs.map_level(30.0, 1.0)]
-    figures = studies.write_fig5(rows, tmp_path, "synthetic", ceiling=80)
-    assert sorted(p.name for p in figures) == [
-        "objects_placed_decision_time_measured.png",
+def _fig5_rows(levels=("zero", "paper")):
+    """Trials as the fig5 grid runs them: reward at every level, the
+    baselines (charged nothing) at the first only."""
+    return [{**r, "factor": "decision_time", "level": level,
+             "duration": 300.0, "spec_id": f"{level}{i}",
+             "overrides": f'["arbiter: {{decision_time: {level}}}"]'}
+            for level in levels
+            for i, r in enumerate(_map_rows())
+            if r["level"] == specs.map_level(30.0, 1.0)
+            and specs.run_level(r["strategy"], level, levels) == level]
+
+
+def test_fig5_results_report_uncharged_conditions_under_both_levels(
+        tmp_path, monkeypatch):
+    from gazedrake.experiment import figures
+    drawn = []
+    paper_figure = figures.paper_figure
+    monkeypatch.setattr(figures, "paper_figure", lambda *a, **k: drawn.append(
+        paper_figure(*a, **k)) or drawn[-1])
+    rows = _fig5_rows()
+    assert {r["condition"] for r in rows if r["level"] == "paper"} == {
+        "reward"}
+    paths = studies.write_fig5(rows, tmp_path, "synthetic")
+    assert sorted(p.name for p in paths) == [
+        "objects_placed_decision_time_paper.png",
         "objects_placed_decision_time_zero.png"]
     assert (tmp_path / "results.csv").read_text().count("\n") == \
-        len(rows) + 1
+        len(rows) + 1                      # the trials that ran, once
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| decision_time | paper | 1 | random | 8 |" in summary
+    assert "random, round_robin: charged no decision time" in summary
+    assert f"{len(rows)} trials ok" in summary
+    for fig in drawn:                      # every condition, no pool line
+        ax = fig.axes[0]
+        assert len(ax.containers) >= 3
+        assert not [line for line in ax.lines
+                    if line.get_linestyle() == "--"]
+
+
+def test_fig5_runs_a_condition_charged_nothing_once():
+    built = specs.ConditionGrid(trials=2).fig5(["zero", "paper"])
+    at = {(s.condition, s.level) for s in built}
+    for strategy in specs.fig5_strategies():
+        charged = specs.deliberates(strategy)
+        assert ((strategy, "paper") in at) == charged
+        assert (strategy, "zero") in at
+    assert (specs.ORACLE_CONDITION, "paper") in at     # reward: charged
+    assert not specs.deliberates("random") and specs.deliberates("reward")
+    measured = specs.ConditionGrid(trials=1).fig5(["zero", "measured"])
+    assert ("random", "measured") in {(s.condition, s.level)
+                                      for s in measured}
 
 
 # --- the script: fig5 then hand_eye on its logs ----------------------------
@@ -275,7 +373,12 @@ def _script():
     return load_script("run_experiment")
 
 
-def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys):
+def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys, monkeypatch):
+    from gazedrake.experiment import figures
+    drawn = []
+    paper_figure = figures.paper_figure
+    monkeypatch.setattr(figures, "paper_figure", lambda *a, **k: drawn.append(
+        paper_figure(*a, **k)) or drawn[-1])
     common = ["--strategies", "round_robin", "--no-oracle",
               "--sensitivities", "0.01", "--decision-times", "zero",
               "--trials", "1", "--duration", "12", "--workers", "1",
@@ -285,6 +388,8 @@ def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys):
                         str(tmp_path / "fig5")] + common) == 0
     assert (tmp_path / "fig5" / "objects_placed_decision_time_zero.png"
             ).exists()
+    assert drawn and not [line for line in drawn[0].axes[0].lines
+                          if line.get_linestyle() == "--"]   # no pool line
     assert script.main(["--study", "hand_eye", "--results",
                         str(tmp_path / "hand_eye")] + common) == 0
     summary = (tmp_path / "hand_eye" / "summary.md").read_text()
@@ -303,3 +408,18 @@ def test_a_map_without_its_models_names_them_and_exit_code_2(tmp_path,
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "0.123" in error
     assert "--learn-models" in error
+
+
+def test_report_only_rewrites_the_result_files_from_results_csv(tmp_path):
+    studies.write_fig5(_fig5_rows(), tmp_path, "synthetic")
+    csv_before = (tmp_path / "results.csv").read_text()
+    (tmp_path / "summary.md").unlink()
+    script = _script()
+    assert script.main(["--study", "fig5", "--report-only", "--results",
+                        str(tmp_path)]) == 0
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| decision_time | paper | 1 | random | 8 |" in summary
+    assert (tmp_path / "results.csv").read_text() == csv_before
+    with pytest.raises(SystemExit) as stop:
+        script.main(["--study", "hand_eye", "--report-only"])
+    assert stop.value.code == 2

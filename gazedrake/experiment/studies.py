@@ -18,14 +18,15 @@ from gazedrake.experiment import hand_eye
 from gazedrake.experiment.figures import plot_map, plot_paper
 from gazedrake.experiment.report import _p_text, _table, markdown_report
 from gazedrake.experiment.results_file import CHECK_FIELD, COLUMNS
-from gazedrake.experiment.specs import parse_map_level
+from gazedrake.experiment.specs import charged_nothing, parse_map_level, run_level
 from gazedrake.experiment.statistics import (
+    COPIED_FROM,
     condition_order,
     condition_stats,
+    family_tests,
     level_order,
     map_cells,
     ok_rows,
-    welch_tests,
 )
 
 
@@ -49,21 +50,58 @@ def _levels(rows):
     return sorted({r["level"] for r in rows}, key=level_order)
 
 
-def write_fig5(rows, folder: Path, title: str, ceiling=None) -> list[Path]:
-    """summary.md (the study's tables, per decision-time condition), one
-    Fig. 5-style figure per decision-time condition, results.csv."""
+def with_uncharged_copies(rows) -> list[dict]:
+    """The rows of a fig5 study, plus, for every trial a condition ran once
+    for all the levels that charge it nothing (``specs.run_level``), a
+    copy at each other such level of the study that has no row of its own
+    for it, marked ``COPIED_FROM`` the level it ran at."""
+    levels = _levels(rows)
+    have = {(r["condition"], r["sensitivity"], r["seed"], r["level"])
+            for r in rows}
+    copies = [{**r, "level": level, COPIED_FROM: r["level"]}
+              for r in rows for level in levels
+              if level != r["level"] and charged_nothing(r["strategy"], level)
+              and run_level(r["strategy"], level, levels) == r["level"]
+              and (r["condition"], r["sensitivity"], r["seed"], level)
+              not in have]
+    return rows + copies
+
+
+def shared_trials_text(rows) -> str:
+    """Which conditions of ``with_uncharged_copies(rows)`` are reported
+    from trials run at another level ("" if none)."""
+    shared = {}
+    for r in rows:
+        if COPIED_FROM in r:
+            shared.setdefault((r[COPIED_FROM], r["level"]), set()).add(
+                r["condition"])
+    return " ".join(
+        f"{', '.join(condition_order(conditions))}: charged no decision "
+        f"time under either {ran} or {level}, so their trials are the same "
+        f"under both; they ran once, under {ran}, and are reported under "
+        "both." for (ran, level), conditions in sorted(shared.items()))
+
+
+def write_fig5(rows, folder: Path, title: str) -> list[Path]:
+    """summary.md (the study's tables, per decision-time condition, with
+    every condition charged nothing reported under every level that
+    charges it nothing), one Fig. 5-style figure per decision-time
+    condition, results.csv (the trials that ran)."""
     folder.mkdir(parents=True, exist_ok=True)
+    reported = with_uncharged_copies(rows)
+    tests = family_tests(reported)
     figures = []
-    for level in _levels(rows):
-        subset = [r for r in rows if r["level"] == level]
+    for level in _levels(reported):
+        subset = [r for r in reported if r["level"] == level]
         stats = condition_stats(subset)
         if not any(e["n"] for e in stats):
             continue
         figure = folder / f"objects_placed_decision_time_{level}.png"
-        plot_paper(stats, welch_tests(subset), figure,
-                   f"{title}, decision time: {level}", ceiling=ceiling)
+        plot_paper(stats, [t for t in tests if t["level"] == level], figure,
+                   f"{title}, decision time: {level}")
         figures.append(figure)
-    report = markdown_report(rows, title=title)
+    report = markdown_report(reported, title=title,
+                             notes=shared_trials_text(reported))
     report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
     (folder / "summary.md").write_text(report + "\n")
     write_trial_csv(rows, folder / "results.csv")
@@ -71,25 +109,32 @@ def write_fig5(rows, folder: Path, title: str, ceiling=None) -> list[Path]:
 
 
 def markdown_map(cells) -> str:
-    """The map's table: one line per (fov, noise, sensitivity) cell."""
+    """The map's table: one line per (noise, fov, sensitivity, baseline)
+    cell, with both intervals and the raw and Holm p of both tests."""
     return _table(
-        ["fov (deg)", "noise", "sensitivity (cm)", "n", "reward",
-         "best baseline", "its mean", "difference", "p (Welch)",
-         "p (paired t)"],
-        [[f"{parse_map_level(c['level'])[0]:g}",
-          f"{parse_map_level(c['level'])[1]:g}",
-          f"{c['sensitivity'] * 100:g}", str(c["n"]),
-          f"{c['reference_mean']:.2f}", c["best_baseline"],
-          f"{c['best_baseline_mean']:.2f}", f"{c['difference']:+.2f}",
-          _p_text(c["p_welch"]), _p_text(c["p_paired"])]
+        ["noise", "fov (deg)", "sensitivity (cm)", "baseline",
+         "n (reward/baseline)", "reward", "baseline mean", "difference",
+         "95% CI (Welch)", "p (Welch)", "Holm p (Welch)", "95% CI (paired)",
+         "p (paired t)", "Holm p (paired t)"],
+        [[f"{parse_map_level(c['level'])[1]:g}",
+          f"{parse_map_level(c['level'])[0]:g}",
+          f"{c['sensitivity'] * 100:g}", c["baseline"],
+          f"{c['n_reference']}/{c['n_baseline']}",
+          f"{c['reference_mean']:.2f}", f"{c['baseline_mean']:.2f}",
+          f"{c['difference']:+.2f}",
+          f"[{c['ci_low']:+.2f}, {c['ci_high']:+.2f}]",
+          _p_text(c["p_welch"]), _p_text(c["p_welch_holm"]),
+          f"[{c['paired_ci_low']:+.2f}, {c['paired_ci_high']:+.2f}]",
+          _p_text(c["p_paired"]), _p_text(c["p_paired_holm"])]
          for c in sorted(cells, key=lambda c: (
              parse_map_level(c["level"])[1],
-             parse_map_level(c["level"])[0], c["sensitivity"]))])
+             parse_map_level(c["level"])[0], c["sensitivity"],
+             c["baseline"]))])
 
 
 def write_map(rows, folder: Path, title: str) -> Path | None:
     """summary.md (cells table, then the per-condition tables),
-    map.png (one figure: a heatmap per noise level), results.csv."""
+    map.png (a heatmap per noise level and baseline), results.csv."""
     folder.mkdir(parents=True, exist_ok=True)
     cells = map_cells(rows)
     figure = None
@@ -97,9 +142,11 @@ def write_map(rows, folder: Path, title: str) -> Path | None:
         figure = folder / "map.png"
         plot_map(cells, figure, title)
     parts = [f"# {title}", "",
-             "Reward minus the better of random and round_robin in each "
-             "cell (objects placed per trial, means), with the two-tailed "
-             "Welch and paired t-test of that comparison.", "",
+             "Reward minus each baseline in each cell (objects placed per "
+             "trial, means), with the 95% intervals of the difference and "
+             "the two-tailed Welch and paired t-tests; Holm p: corrected "
+             f"over the map's family of {len(cells)} reward-baseline tests "
+             "of each kind (every cell, both baselines).", "",
              markdown_map(cells), ""]
     if figure is not None:
         parts += [f"![map]({figure.name})", ""]
@@ -112,14 +159,16 @@ def write_map(rows, folder: Path, title: str) -> Path | None:
 
 REACH_COLUMNS = ("condition", "strategy", "sensitivity", "level", "seed",
                  "arm", "target", "reach_start", "hand_arrival",
-                 "grasp_end", "grasp_held", "arrival", "departure",
-                 "gaze_on_at_hand_arrival")
+                 "grasp_end", "grasp_held", "arrival", "departure", "dwell",
+                 "gaze_on_at_hand_arrival", "gaze_on_at_grasp_end",
+                 "last_image_at_hand_arrival", "last_image_at_grasp_end")
 
 
-def trial_reaches(rows, log_dir: Path, radius=hand_eye.DEFAULT_RADIUS):
+def trial_reaches(rows, log_dir: Path,
+                  radius_px=hand_eye.FOVEAL_RADIUS_PX):
     """Every reach of every good trial whose log is in ``log_dir``, each
-    record with its trial's condition, sensitivity, level and seed; and
-    the number of good trials without a log."""
+    record with its trial's spec id, condition, sensitivity, level and
+    seed; and the number of good trials without a log."""
     reaches, missing = [], 0
     for row in ok_rows(rows):
         path = Path(log_dir) / f"{row['spec_id']}.json.gz"
@@ -127,26 +176,36 @@ def trial_reaches(rows, log_dir: Path, radius=hand_eye.DEFAULT_RADIUS):
             missing += 1
             continue
         events = hand_eye.read_trial_events(path)
-        for reach in hand_eye.reach_timings(events, radius,
+        for reach in hand_eye.reach_timings(events, radius_px,
                                             end_time=row["duration"]):
             reaches.append({**{k: row[k] for k in (
-                "condition", "strategy", "sensitivity", "level", "seed")},
-                **reach})
+                "spec_id", "condition", "strategy", "sensitivity", "level",
+                "seed")}, **reach})
     return reaches, missing
 
 
 def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
-                   radius=hand_eye.DEFAULT_RADIUS) -> list[Path]:
+                   radius_px=hand_eye.FOVEAL_RADIUS_PX) -> list[Path]:
     """summary.md (per decision-time condition and gaze condition, pooled
-    over sensitivities, then per sensitivity), one histogram figure per
-    decision-time condition, reaches.csv (one row per reach)."""
+    over sensitivities, then per sensitivity; a condition charged nothing
+    under both is reported under both, ``with_uncharged_copies``), one
+    histogram figure per decision-time condition, reaches.csv (one row per
+    reach of the trials that ran)."""
     folder.mkdir(parents=True, exist_ok=True)
-    reaches, missing = trial_reaches(rows, log_dir, radius)
+    ran, missing = trial_reaches(rows, log_dir, radius_px)
+    reported = with_uncharged_copies(rows)
+    copies = {}
+    for row in reported:
+        if COPIED_FROM in row:
+            copies.setdefault(row["spec_id"], []).append(row["level"])
+    reaches = ran + [{**r, "level": level} for r in ran
+                     for level in copies.get(r["spec_id"], ())]
     parts = [f"# {title}", "",
-             f"{len(reaches)} reaches from {len(ok_rows(rows)) - missing} "
-             f"trial logs ({missing} good trials had no log).", ""]
+             f"{len(ran)} reaches from {len(ok_rows(rows)) - missing} "
+             f"trial logs ({missing} good trials had no log). "
+             + shared_trials_text(reported), ""]
     figures = []
-    for level in _levels(rows):
+    for level in _levels(reported):
         at_level = [r for r in reaches if r["level"] == level]
         conditions = condition_order({r["condition"] for r in at_level})
         by_condition = {c: [r for r in at_level if r["condition"] == c]
@@ -167,7 +226,7 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
                                "(sensitivities pooled)")
         figures.append(figure)
         parts += [f"## Decision time: {level}", "",
-                  hand_eye.markdown_hand_eye(summaries, radius), "",
+                  hand_eye.markdown_hand_eye(summaries, radius_px), "",
                   f"![{figure.stem}]({figure.name})", ""]
     (folder / "summary.md").write_text("\n".join(parts) + "\n")
     with (folder / "reaches.csv").open("w", newline="") as stream:
@@ -175,6 +234,5 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
         writer.writeheader()
         writer.writerows({k: (round(v, 6) if isinstance(v, float)
                               and np.isfinite(v) else v)
-                          for k, v in r.items()} for r in reaches)
+                          for k, v in r.items()} for r in ran)
     return figures
-
