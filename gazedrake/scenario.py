@@ -24,6 +24,7 @@ from pydrake.systems.sensors import CameraConfig
 
 from gazedrake.decision.arbiter import DECISION_TIME_MODES
 from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.perception.observation_model import LearntSetting, read_learnt_setting
 from gazedrake.task_model import OPTION_MEAN_DURATIONS
 
 
@@ -249,11 +250,16 @@ centre sees both arms' spawn regions whole and part of both containers
 (tests/test_setup_premises.py)."""
 
 
+_DEFAULT_IMAGE_SIZE = (320, 240)
+"""The iCub right eye's image (width, height) in pixels."""
+
+
 def _default_camera() -> CameraConfig:
     """The iCub (Gazebo model) right-eye camera: 320x240, 38.6 degrees
     vertical (``CAMERA_FOV_Y_DEG``)."""
     return CameraConfig(
-        name="right_eye", width=320, height=240,
+        name="right_eye", width=_DEFAULT_IMAGE_SIZE[0],
+        height=_DEFAULT_IMAGE_SIZE[1],
         focal=CameraConfig.FovDegrees(y=CAMERA_FOV_Y_DEG),
         clipping_near=0.04, clipping_far=10.0,
         X_PB=Transform(base_frame="humanoid::right_eye_camera"),
@@ -522,7 +528,8 @@ def _check_memory(scenario):
 
 
 def _check_files(scenario):
-    """The learnt files the diagram will load exist."""
+    """The learnt files the diagram will load exist, and the observation
+    model was learnt for this scenario's sensor."""
     strategy, perception = scenario.arbiter.strategy, scenario.perception
     needs_model = (perception.mode == "particle_filter"
                    or strategy != "arm_targets")
@@ -535,6 +542,69 @@ def _check_files(scenario):
             ("policy.q_file", scenario.policy.q_file, needs_q)):
         if needed and not RepositoryPath(relative).is_file():
             raise ScenarioError(f"{name}: no file {RepositoryPath(relative)}")
+    if needs_model:
+        _check_model_setting(scenario, model_field)
+
+
+def learnt_setting(scenario) -> LearntSetting:
+    """The sensor an observation model must have been learnt for to serve
+    ``scenario``: its detector, vertical field of view, resolution and
+    observation noise."""
+    camera = scenario.camera
+    return LearntSetting(scenario.perception.detector, float(camera.focal.y),
+                         int(camera.width), int(camera.height),
+                         float(scenario.perception.observation_noise))
+
+
+def observation_model_path(setting: LearntSetting) -> str:
+    """Where the model of ``setting`` lives, relative to the repository
+    root: the PerceptionConfig default for the default camera and noise,
+    ``models/observation_model_<detector>_noise<F>.npz`` for another noise
+    with the default camera, else
+    ``models/observation_model_<detector>_fov<DEG>[_<W>x<H>]_noise<F>.npz``
+    (the resolution only when it is not the default's)."""
+    default = LearntSetting(setting.detector, CAMERA_FOV_Y_DEG,
+                            *_DEFAULT_IMAGE_SIZE, 1.0)
+    if setting.matches(default):
+        perception = PerceptionConfig(detector=setting.detector)
+        return perception.observation_model_file()
+    noise = f"noise{setting.observation_noise:g}"
+    size = (setting.image_width, setting.image_height)
+    if setting.matches(dc.replace(default,
+                                  observation_noise=setting.observation_noise)):
+        return f"models/observation_model_{setting.detector}_{noise}.npz"
+    camera = f"fov{setting.fov_y_deg:g}" + (
+        "" if size == _DEFAULT_IMAGE_SIZE else f"_{size[0]}x{size[1]}")
+    return f"models/observation_model_{setting.detector}_{camera}_{noise}.npz"
+
+
+def learn_model_command(setting: LearntSetting, path: str,
+                        workers: int = 2) -> list[str]:
+    """The command that learns the model of ``setting`` into ``path``."""
+    command = ["scripts/learn_observation_model.py", "--detector",
+               setting.detector, "--field-of-view", repr(setting.fov_y_deg),
+               "--observation-noise", repr(setting.observation_noise)]
+    if (setting.image_width, setting.image_height) != _DEFAULT_IMAGE_SIZE:
+        command += ["--image-size", str(setting.image_width),
+                    str(setting.image_height)]
+    return command + ["--output", path, "--workers", str(workers)]
+
+
+def _check_model_setting(scenario, model_field):
+    """Refuses an observation model learnt for another sensor, in one line
+    naming both settings and the command that learns the right one."""
+    relative = scenario.perception.observation_model_file()
+    stored = read_learnt_setting(RepositoryPath(relative))
+    needed = learnt_setting(scenario)
+    if stored is not None and stored.matches(needed):
+        return
+    learnt = ("records no setting" if stored is None
+              else f"was learnt for {stored.describe()}")
+    command = " ".join(["python"] + learn_model_command(
+        needed, observation_model_path(needed)))
+    raise ScenarioError(
+        f"{model_field}: {relative} {learnt}, the scenario has "
+        f"{needed.describe()}; learn its model with: {command}")
 
 
 def ValidateScenario(scenario: Scenario, *, check_files=True) -> Scenario:

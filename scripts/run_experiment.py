@@ -27,8 +27,8 @@ results/<study>):
                    field of view) x --sensitivities (0.5, 1, 2 cm) x
                    --noises (0.5, 1, 2), 10 trials per cell, with the
                    --detector (default projection) and its observation
-                   model learnt at each noise level (--learn-models learns
-                   the missing ones and exits).
+                   model learnt at each cell's field of view and noise
+                   (--learn-models learns the missing ones and exits).
     hand_eye       gaze arrival and departure at each reach target against
                    the hand's arrival and the grasp's end, from the event
                    logs of the fig5 trials (runs any fig5 trial missing
@@ -81,6 +81,8 @@ from gazedrake.scenario import (
     RepositoryPath,
     ScenarioError,
     ScenarioToYaml,
+    learn_model_command,
+    learnt_setting,
 )
 
 RESULT_STUDIES = ("fig5", "map", "hand_eye")
@@ -160,8 +162,9 @@ def _parser():
                         default="projection",
                         help="map: the detector (default projection)")
     parser.add_argument("--learn-models", action="store_true",
-                        help="map: learn the observation models the map's "
-                        "noise levels lack, then exit")
+                        help="learn the observation models the study's "
+                        "cells lack (each learnt at its cell's detector, "
+                        "field of view and noise), then exit")
     parser.add_argument("--results", type=Path,
                         help="fig5/map/hand_eye: folder of the small result "
                         "files (default results/<study>)")
@@ -263,26 +266,33 @@ def _result_specs(study, args, base_yaml):
                      oracle=not args.no_oracle)
 
 
-def _missing_models(args, base_yaml):
-    """(noise, path) of the map's model files that do not exist."""
-    files = study_specs.map_model_files(_map_noises(args), args.detector)
-    return [(noise, path) for noise, path in files.items()
-            if path and not RepositoryPath(path).exists()]
+def _missing_models(specs, base_yaml) -> dict:
+    """path -> LearntSetting of the observation models the specs' scenarios
+    name that do not exist (a model that exists but was learnt for another
+    setting is refused later, by the scenario check)."""
+    missing = {}
+    for overrides in dict.fromkeys(spec.overrides for spec in specs):
+        spec = next(s for s in specs if s.overrides == overrides)
+        scenario = ex.build_scenario(spec, base_yaml, check_files=False)
+        path = scenario.perception.observation_model_file()
+        if not RepositoryPath(path).exists():
+            missing[path] = learnt_setting(scenario)
+    return missing
 
 
-def learn_models(args, base_yaml) -> int:
-    """Learns the missing observation models of the map, one after the
-    other (each uses --workers processes)."""
+def learn_models(specs, args, base_yaml) -> int:
+    """Learns the observation models the study lacks, one after the other
+    (each uses --workers processes)."""
     import subprocess
-    missing = _missing_models(args, base_yaml)
+    missing = _missing_models(specs, base_yaml)
     if not missing:
-        print("every observation model of the map exists")
-    for noise, path in missing:
-        command = [sys.executable] + study_specs.learn_model_command(
-            args.detector, noise, path, args.workers)
+        print("every observation model of the study exists")
+    for path, setting in missing.items():
+        command = [sys.executable] + learn_model_command(
+            setting, path, args.workers)
         print(" ".join(command[1:]), flush=True)
         if subprocess.run(command, cwd=REPOSITORY_ROOT).returncode != 0:
-            return _fail(f"learning the model of noise {noise:g} failed")
+            return _fail(f"learning {path} ({setting.describe()}) failed")
     return 0
 
 
@@ -407,15 +417,17 @@ def main(argv=None):
     except ScenarioError as error:
         return _fail(error)
     chosen = STUDIES if args.study == "all" else (args.study,)
-    if args.study == "map" and args.learn_models:
-        return learn_models(args, base_yaml)
-    if args.study == "map" and _missing_models(args, base_yaml):
-        return _fail("no observation model for noise " + ", ".join(
-            f"{n:g} ({p})" for n, p in _missing_models(args, base_yaml))
-            + ": learn them with the same command and --learn-models")
     try:
-        for study in chosen:
-            _check_scenarios(_specs(study, args, base_yaml), base_yaml)
+        specs = [s for study in chosen for s in _specs(study, args, base_yaml)]
+        if args.learn_models:
+            return learn_models(specs, args, base_yaml)
+        missing = _missing_models(specs, base_yaml)
+        if missing:
+            return _fail("no observation model " + ", ".join(
+                f"{path} ({setting.describe()})"
+                for path, setting in missing.items())
+                + ": learn them with the same command and --learn-models")
+        _check_scenarios(specs, base_yaml)
     except ScenarioError as error:
         return _fail(error)
     outputs = {study: _output_folder(study, args) for study in chosen}

@@ -138,7 +138,7 @@ def test_meshcat_without_a_terminal(tmp_path, capsys, monkeypatch):
     "task: {spawn_period: 1.0e2}",
     "task: {grasp_sensitivity: 1.0e-2}",
     "task: {grasp_sensitivity: 1e-2}",
-    "camera: {focal: !FovDegrees {y: 45.0}, width: 160, height: 120}",
+    "camera: {focal: !FovDegrees {y: 38.6}, width: 320, height: 240}",
     "{}",
 ])
 def test_valid_unusual_input_is_accepted(tmp_path, capsys, text):

@@ -91,11 +91,13 @@ def test_grids_build_the_paper_comparison_and_sweeps():
     oracle = [s for s in paper if s.condition == ex.ORACLE_CONDITION]
     assert oracle and all("oracle" in s.overrides[0] for s in oracle)
     fov = grid.field_of_view([40.0])
-    scenario = ex.build_scenario(fov[0])
+    scenario = ex.build_scenario(fov[0], check_files=False)
     assert scenario.camera.focal.y == 40.0
     assert scenario.random_seed == 10
     assert scenario.task.grasp_sensitivity == fov[0].sensitivity
-    noise = ex.build_scenario(grid.noise([0.5])[0])
+    assert scenario.perception.model_file == \
+        "models/observation_model_rendered_fov40_noise1.npz"
+    noise = ex.build_scenario(grid.noise([0.5])[0], check_files=False)
     assert noise.perception.observation_noise == 0.5
     fixed = ex.build_scenario(grid.decision_time(["0.5"])[0])
     assert (fixed.arbiter.decision_time, fixed.arbiter.fixed_decision_time

@@ -15,6 +15,7 @@ from gazedrake import scenario as scenario_module
 from gazedrake.experiment import hand_eye, specs, studies
 from gazedrake.experiment.figures import map_figure
 from gazedrake.experiment.statistics import map_cells
+from gazedrake.perception.observation_model import read_learnt_setting
 
 
 def _seeds_by_group(grid_specs):
@@ -62,9 +63,9 @@ def test_fig5_reads_the_strategies_and_charge_modes_the_scenario_offers(
     assert {s.level for s in built} == {"zero", "per_strategy"}
 
 
-def test_map_grid_covers_every_cell_with_paired_seeds_and_per_noise_models():
+def test_map_grid_covers_every_cell_with_paired_seeds_and_per_cell_models():
     grid = specs.ConditionGrid(sensitivities=(0.005, 0.01, 0.02), trials=2)
-    fovs, noises = (30.0, 40.0, 50.0), (0.5, 1.0, 2.0)
+    fovs, noises = (30.0, 38.6, 50.0), (0.5, 1.0, 2.0)
     built = grid.map(fovs, noises)
     assert len(built) == 3 * 3 * 3 * 3 * 2
     groups = _seeds_by_group(built)
@@ -75,24 +76,24 @@ def test_map_grid_covers_every_cell_with_paired_seeds_and_per_noise_models():
     assert len(by_cell) == 27
     for spec in built:
         fov, noise = specs.parse_map_level(spec.level)
-        model = specs.observation_model_path("projection", noise)
-        assert (model is None) == (noise == specs.DEFAULT_MODEL_NOISE)
+        model = specs.observation_model_path("projection", fov, noise)
+        default_cell = (fov, noise) == (38.6, specs.DEFAULT_MODEL_NOISE)
+        assert (model is None) == default_cell
         assert (model is None) or model in spec.overrides[-1]
-    assert specs.observation_model_path("projection", 0.5) == \
+    assert specs.observation_model_path("projection", 38.6, 0.5) == \
         "models/observation_model_projection_noise0.5.npz"
-    # The scenario refuses a model file that does not exist, so the built
-    # scenario is checked with one that does, given for noise 0.5.
-    existing = "models/observation_model_v2.npz"
-    spec = next(s for s in grid.map(fovs, noises, "rendered",
-                                    {0.5: existing, 1.0: None, 2.0: None})
+    assert specs.observation_model_path("projection", 30.0, 1.0) == \
+        "models/observation_model_projection_fov30_noise1.npz"
+    spec = next(s for s in grid.map(fovs, noises, "rendered")
                 if s.level == specs.map_level(30.0, 0.5))
-    scenario = specs.build_scenario(spec)
+    scenario = specs.build_scenario(spec, check_files=False)
     assert studies.fov_y_degrees(scenario.camera) == pytest.approx(30.0)
     assert scenario.perception.detector == "rendered"
     assert scenario.perception.observation_noise == 0.5
-    assert scenario.perception.observation_model_file() == existing
+    assert scenario.perception.observation_model_file() == \
+        "models/observation_model_rendered_fov30_noise0.5.npz"
     default = specs.build_scenario(next(
-        s for s in built if s.level == specs.map_level(40.0, 1.0)))
+        s for s in built if s.level == specs.map_level(38.6, 1.0)))
     assert default.perception.observation_model_file() == \
         scenario_module.PerceptionConfig().projection_model_file
 
@@ -100,20 +101,22 @@ def test_map_grid_covers_every_cell_with_paired_seeds_and_per_noise_models():
 def test_map_fields_of_view_follow_the_base_scenario():
     assert specs.map_fovs(50.0) == (30.0, 40.0, 50.0, 60.0)
     assert specs.map_fovs(30.0) == (18.0, 24.0, 30.0, 36.0)
+    assert specs.map_fovs(38.6) == (23.2, 30.9, 38.6, 46.3)
 
 
 def test_the_learn_command_makes_a_model_file(tmp_path):
     import subprocess
     import sys
     output = tmp_path / "model.npz"
-    command = specs.learn_model_command("projection", 0.5, str(output), 1)
+    setting = specs.model_setting("projection", 30.9, 0.5)
+    command = scenario_module.learn_model_command(setting, str(output), 1)
     run = subprocess.run([sys.executable, *command, "--points", "300"],
                          cwd=REPOSITORY, capture_output=True, text=True,
                          env={"PYTHONPATH": str(REPOSITORY),
                               "PATH": "/usr/bin:/bin"}, timeout=300)
     assert run.returncode == 0, run.stderr
-    assert output.stat().st_size > 0
     assert output.with_suffix(".png").exists()
+    assert read_learnt_setting(output) == setting
 
 
 # --- hand-eye timing on a synthetic log ------------------------------------

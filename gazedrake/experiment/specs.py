@@ -98,14 +98,18 @@ class ConditionGrid:
                                      factor, level_text(level))]
 
     def noise(self, values=DEFAULT_NOISE_VALUES) -> list[TrialSpec]:
-        """perception.observation_noise sweep."""
+        """perception.observation_noise sweep, each level with the models
+        learnt at its noise (``matched_models``)."""
         return self.sweep("observation_noise", values, lambda v: (
-            f"perception: {{observation_noise: {float(v)!r}}}"))
+            f"perception: {{observation_noise: {float(v)!r}, "
+            f"{matched_models(scenario_module.CAMERA_FOV_Y_DEG, v)}}}"))
 
     def field_of_view(self, values=DEFAULT_FOV_VALUES) -> list[TrialSpec]:
-        """camera.focal.y sweep (vertical field of view, degrees)."""
+        """camera.focal.y sweep (vertical field of view, degrees), each
+        level with the models learnt at its field of view."""
         return self.sweep("fov_y_deg", values, lambda v: (
-            f"camera: {{focal: !FovDegrees {{y: {float(v)!r}}}}}"))
+            f"camera: {{focal: !FovDegrees {{y: {float(v)!r}}}}}\n"
+            f"perception: {{{matched_models(v, DEFAULT_MODEL_NOISE)}}}"))
 
     def decision_time(self, levels=DEFAULT_DECISION_TIMES
                       ) -> list[TrialSpec]:
@@ -130,21 +134,19 @@ class ConditionGrid:
                            + (_decision_time_override(level),))
                 for level in levels for spec in grid.paper(oracle)]
 
-    def map(self, fovs, noises, detector: str = "projection",
-            model_files=None) -> list[TrialSpec]:
+    def map(self, fovs, noises, detector: str = "projection"
+            ) -> list[TrialSpec]:
         """Where reward-based gaze helps: every strategy at every (vertical
         field of view, observation noise, sensitivity) cell, with the
-        ``detector`` and, per noise level, the observation model of
-        ``model_files`` (noise -> path; default
-        ``map_model_files(noises, detector)``)."""
-        files = (map_model_files(noises, detector) if model_files is None
-                 else model_files)
+        ``detector`` and, per cell, the observation model learnt at its
+        field of view and noise (``observation_model_path``)."""
         return [s for noise in noises for fov in fovs
                 for strategy in self.strategies
                 for s in self._specs(
                     strategy, strategy,
                     [_map_override(fov, noise, detector,
-                                   files.get(float(noise)))],
+                                   observation_model_path(detector, fov,
+                                                          noise))],
                     MAP_FACTOR, map_level(fov, noise))]
 
 
@@ -168,7 +170,7 @@ MAP_FOV_FACTORS = (0.6, 0.8, 1.0, 1.2)
 """The map's fields of view, as multiples of the base scenario's."""
 DEFAULT_MODEL_NOISE = 1.0
 """The observation noise the scenario's own model files were learnt at
-(``learn_observation_model.py``'s default): no override at this level."""
+(``learn_observation_model.py``'s default)."""
 
 
 def fig5_strategies() -> tuple[str, ...]:
@@ -193,9 +195,9 @@ def fig5_decision_times() -> tuple[str, str]:
 
 
 def map_fovs(base_fov_deg: float) -> tuple[float, ...]:
-    """The map's vertical fields of view (degrees, whole): MAP_FOV_FACTORS
-    of the base scenario's."""
-    return tuple(sorted({float(round(base_fov_deg * f))
+    """The map's vertical fields of view (degrees, to 0.1): MAP_FOV_FACTORS
+    of the base scenario's, so factor 1 is the base scenario's own."""
+    return tuple(sorted({float(round(base_fov_deg * f, 1))
                          for f in MAP_FOV_FACTORS}))
 
 
@@ -216,26 +218,34 @@ def model_file_field(detector: str) -> str:
         else "model_file"
 
 
-def observation_model_path(detector: str, noise: float) -> str | None:
-    """Where the model learnt at ``noise`` with ``detector`` lives
-    (relative to the repository root); None at DEFAULT_MODEL_NOISE, where
-    the scenario's own model file is used."""
-    if float(noise) == DEFAULT_MODEL_NOISE:
-        return None
-    return f"models/observation_model_{detector}_noise{float(noise):g}.npz"
+def model_setting(detector: str, fov, noise):
+    """The LearntSetting of a study cell: ``detector``, vertical field of
+    view ``fov`` (degrees) and observation ``noise``, with the default
+    camera's resolution."""
+    default = scenario_module.Scenario().camera
+    return scenario_module.LearntSetting(detector, float(fov), default.width,
+                                         default.height, float(noise))
 
 
-def map_model_files(noises, detector: str) -> dict[float, str | None]:
-    """noise -> model file of every map noise level."""
-    return {float(n): observation_model_path(detector, n) for n in noises}
+def observation_model_path(detector: str, fov, noise) -> str | None:
+    """Where the model learnt with ``detector`` at field of view ``fov``
+    and ``noise`` lives (relative to the repository root,
+    ``scenario.observation_model_path``); None where that is the
+    scenario's own default file, so that cell needs no override."""
+    path = scenario_module.observation_model_path(
+        model_setting(detector, fov, noise))
+    default = scenario_module.PerceptionConfig(detector=detector)
+    return None if path == default.observation_model_file() else path
 
 
-def learn_model_command(detector: str, noise: float, path: str,
-                        workers: int = 2) -> list[str]:
-    """The command that learns the model of ``noise`` into ``path``."""
-    return ["scripts/learn_observation_model.py", "--detector", detector,
-            "--observation-noise", repr(float(noise)), "--output", path,
-            "--workers", str(workers)]
+def matched_models(fov, noise) -> str:
+    """YAML fields (inside ``perception: {...}``) naming, for both
+    detectors, the model learnt at ``fov`` and ``noise``: a sweep then
+    matches whichever detector the base scenario uses."""
+    fields = [f"{model_file_field(d)}: "
+              f"{scenario_module.observation_model_path(model_setting(d, fov, noise))}"
+              for d in ("rendered", "projection")]
+    return ", ".join(fields)
 
 
 def _map_override(fov, noise, detector, model_file) -> str:
@@ -264,23 +274,27 @@ def _decision_time_override(level) -> str:
             f"{seconds!r}}}")
 
 
-def build_scenario(spec: TrialSpec, base_scenario_yaml: str = ""):
+def build_scenario(spec: TrialSpec, base_scenario_yaml: str = "", *,
+                   check_files: bool = True):
     """The Scenario of one spec: the base YAML, then the spec's strategy,
     sensitivity, seed and duration, then its overrides in order. Raises
-    ``ScenarioError`` naming the field on a bad override."""
+    ``ScenarioError`` naming the field on a bad override. ``check_files``
+    False: the learnt files are not checked (to find the models a study
+    lacks)."""
     from gazedrake.scenario import LoadScenario, ValidateScenario
-    scenario = LoadScenario(data=base_scenario_yaml or None)
+    scenario = LoadScenario(data=base_scenario_yaml or None,
+                            check_files=check_files)
     scenario.random_seed = int(spec.seed)
     scenario.arbiter.strategy = spec.strategy
     scenario.task.grasp_sensitivity = float(spec.sensitivity)
     scenario.task.seconds_per_trial = float(spec.duration)
-    ValidateScenario(scenario)
+    ValidateScenario(scenario, check_files=check_files)
     for text in spec.overrides:
-        scenario = _apply_override(scenario, text)
+        scenario = _apply_override(scenario, text, check_files)
     return scenario
 
 
-def _apply_override(scenario, text: str):
+def _apply_override(scenario, text: str, check_files: bool = True):
     """``text`` merged into ``scenario`` (one parse) and validated. Only
     when Drake refuses it is the text read again, by ``LoadScenario``, for
     a message that names the field."""
@@ -294,6 +308,6 @@ def _apply_override(scenario, text: str):
         LoadScenario(data=text)   # raises the message naming the field
         raise ScenarioError(f"override {text!r}: {error}") from error
     try:
-        return ValidateScenario(merged)
+        return ValidateScenario(merged, check_files=check_files)
     except ScenarioError as error:
         raise ScenarioError(f"override {text!r}: {error}") from error

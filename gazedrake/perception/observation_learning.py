@@ -41,7 +41,7 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from gazedrake.perception.detection import detect_entities
-from gazedrake.perception.observation_model import FEATURE_NAMES, ObservationModel, spherical_features
+from gazedrake.perception.observation_model import FEATURE_NAMES, LearntSetting, ObservationModel, spherical_features
 from gazedrake.perception.projection import project_entities
 from gazedrake.perception.rig import RenderRig
 from gazedrake.perception.triangulation import NoiseModel, estimate_fixation, intrinsics_from_camera_config, pose_key
@@ -324,15 +324,18 @@ def sweep(scenario, points: int, seed: int, noise: NoiseModel, *,
                      images=len(rows))
 
 
-def fit(data: SweepData, metadata: str = "") -> ObservationModel:
+def fit(data: SweepData, metadata: str = "",
+        setting: LearntSetting | None = None) -> ObservationModel:
     """The 405-cell model of the sweep's errors, from the blobs clear of the
     image border (the Triangulator does not use the others), with each
-    cell's shared (pose) fraction of the variance."""
+    cell's shared (pose) fraction of the variance and the ``setting`` the
+    sweep was made with."""
     clear = ~data.touches_border
     return ObservationModel.fit(REFERENCE_EYE, data.fixations[clear],
                                 data.truths[clear], data.estimates[clear],
                                 BIN_EDGES, metadata=metadata,
-                                pose_estimates=data.pose_estimates[clear])
+                                pose_estimates=data.pose_estimates[clear],
+                                setting=setting)
 
 
 def eccentricity(data: SweepData) -> np.ndarray:

@@ -18,14 +18,16 @@ Frames: world x forward, y left, z up, metres, origin at the robot root.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 from os import PathLike
 
 import numpy as np
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 """Version of the ``.npz`` layout written by ``ObservationModel.save``
-(2 adds ``shared_fractions``; version 1 files load with them at zero)."""
+(2 adds ``shared_fractions``, 3 the ``LearntSetting``; version 1 files load
+with the fractions at zero, versions 1 and 2 with no setting)."""
 
 FEATURE_NAMES = ("theta_g", "phi_g", "theta_o", "phi_o", "r_o")
 """Feature columns of ``spherical_features``, in order."""
@@ -41,6 +43,65 @@ DEFAULT_MIN_COUNT = 20
 """Fewest points for a cell to be fitted from its own data."""
 
 _LOG_2PI = math.log(2.0 * math.pi)
+
+
+@dc.dataclass(frozen=True)
+class LearntSetting:
+    """The sensor a model was learnt for: the sightings' error depends on
+    the detector, on the camera (the centroid noise grows towards the image
+    corner, so with the field of view and the resolution) and on the noise
+    scale, so a model describes only a scenario with the same four."""
+
+    detector: str
+    """"rendered" or "projection" (``perception.detector``)."""
+
+    fov_y_deg: float
+    """Vertical field of view (degrees, ``camera.focal.y``)."""
+
+    image_width: int
+    image_height: int
+    observation_noise: float
+    """``perception.observation_noise``: the scale of every noise source."""
+
+    def describe(self) -> str:
+        """The setting in words, e.g. "projection detector, field of view
+        38.6 deg, 320x240, observation noise 1"."""
+        return (f"{self.detector} detector, field of view {self.fov_y_deg:g} deg, "
+                f"{self.image_width}x{self.image_height}, observation noise {self.observation_noise:g}")
+
+    def matches(self, other: LearntSetting) -> bool:
+        """Same detector and resolution; field of view and noise equal up to
+        float rounding (1e-6)."""
+        return (self.detector == other.detector
+                and (self.image_width, self.image_height) == (other.image_width, other.image_height)
+                and math.isclose(self.fov_y_deg, other.fov_y_deg, rel_tol=0.0, abs_tol=1e-6)
+                and math.isclose(self.observation_noise, other.observation_noise, rel_tol=0.0, abs_tol=1e-6))
+
+
+_SETTING_KEYS = {f.name: f"setting_{f.name}" for f in dc.fields(LearntSetting)}
+"""The ``.npz`` entry of each LearntSetting field."""
+
+
+def _setting_arrays(setting: LearntSetting | None) -> dict:
+    if setting is None:
+        return {}
+    return {key: np.asarray(getattr(setting, name)) for name, key in _SETTING_KEYS.items()}
+
+
+def _setting_from(data) -> LearntSetting | None:
+    """The setting stored in an open ``.npz``, or None where it has none."""
+    if not all(key in data for key in _SETTING_KEYS.values()):
+        return None
+    return LearntSetting(str(data[_SETTING_KEYS["detector"]]), float(data[_SETTING_KEYS["fov_y_deg"]]),
+                         int(data[_SETTING_KEYS["image_width"]]), int(data[_SETTING_KEYS["image_height"]]),
+                         float(data[_SETTING_KEYS["observation_noise"]]))
+
+
+def read_learnt_setting(path: str | PathLike) -> LearntSetting | None:
+    """The LearntSetting of a model file without loading its arrays (the
+    scenario check reads it); None for a file that records none."""
+    with np.load(path, allow_pickle=False) as data:
+        return _setting_from(data)
 
 
 def default_bin_edges() -> tuple[np.ndarray, ...]:
@@ -189,15 +250,16 @@ class ObservationModel:
     COVARIANCE_FLOOR, ``counts`` (C,) data points per cell (0 for a synthetic
     model; a cell with fewer than the fit's ``min_count`` carries a borrowed
     Gaussian), ``eye_position`` (3,) the eye the features are measured from,
-    ``metadata`` (free text, e.g. the generating scenario as YAML), and
+    ``metadata`` (free text, e.g. the generating scenario as YAML),
     ``shared_fractions`` (C,): the part of each cell's error variance that
     comes from the camera pose (the joint readings), which every sighting
-    taken from one pose shares (see ``particle_filter.repeat_weight``).
-    All arrays are read-only.
+    taken from one pose shares (see ``particle_filter.repeat_weight``), and
+    ``setting``: the ``LearntSetting`` it was learnt for (None when unknown,
+    e.g. a synthetic model). All arrays are read-only.
     """
 
     def __init__(self, bin_edges, means, covs, counts, eye_position, metadata: str = "",
-                 shared_fractions=None):
+                 shared_fractions=None, setting: LearntSetting | None = None):
         self.bin_edges = tuple(_readonly(e) for e in _check_edges(bin_edges))
         self.shape = tuple(e.size - 1 for e in self.bin_edges)
         n_cells = math.prod(self.shape)
@@ -206,6 +268,7 @@ class ObservationModel:
         self.counts = _readonly(np.array(counts, dtype=np.int64).reshape(n_cells))
         self.eye_position = _readonly(np.array(eye_position, dtype=float).reshape(3))
         self.metadata = str(metadata)
+        self.setting = setting
         shared = np.zeros(n_cells) if shared_fractions is None else shared_fractions
         self.shared_fractions = _readonly(np.clip(np.array(shared, dtype=float).reshape(n_cells), 0.0, 1.0))
         if not np.all(np.isfinite(self.means)) or not np.all(np.isfinite(self.eye_position)):
@@ -234,6 +297,7 @@ class ObservationModel:
         min_count: int = DEFAULT_MIN_COUNT,
         metadata: str = "",
         pose_estimates: np.ndarray | None = None,
+        setting: LearntSetting | None = None,
     ) -> ObservationModel:
         """Fit from raw data: fixations (N, 3) or (3,), true entity centres (N, 3), estimates (N, 2).
 
@@ -249,7 +313,7 @@ class ObservationModel:
             np.atleast_2d(np.asarray(pose_estimates, dtype=float)) - truths[:, :2])
         return cls.fit_features(
             features, offsets, eye_position, bin_edges, min_count=min_count, metadata=metadata,
-            pose_offsets=pose_offsets,
+            pose_offsets=pose_offsets, setting=setting,
         )
 
     @classmethod
@@ -263,6 +327,7 @@ class ObservationModel:
         min_count: int = DEFAULT_MIN_COUNT,
         metadata: str = "",
         pose_offsets: np.ndarray | None = None,
+        setting: LearntSetting | None = None,
     ) -> ObservationModel:
         """Fit from features (N, 5) and errors ``estimate - truth`` (N, 2).
 
@@ -275,7 +340,8 @@ class ObservationModel:
         defaults to ``default_bin_edges()``. With ``pose_offsets`` (N, 2), the
         errors of the same sightings from the pose error alone, each cell's
         shared fraction is trace(cov(pose_offsets)) / trace(cov(offsets)),
-        clipped to [0, 1]; without, it is 0.
+        clipped to [0, 1]; without, it is 0. ``setting``: what the data
+        were recorded with (stored with the model).
         """
         edges = _check_edges(default_bin_edges() if bin_edges is None else bin_edges)
         features = np.atleast_2d(np.asarray(features, dtype=float))
@@ -303,7 +369,7 @@ class ObservationModel:
         else:
             means = np.zeros((n_cells, 2))
             covs = np.broadcast_to(DEFAULT_STD**2 * np.eye(2), (n_cells, 2, 2))
-        return cls(edges, means, covs, counts, eye_position, metadata, shared)
+        return cls(edges, means, covs, counts, eye_position, metadata, shared, setting)
 
     @classmethod
     def synthetic(
@@ -392,7 +458,8 @@ class ObservationModel:
         return np.column_stack([positions[:, 0] + mx + l11 * z0, positions[:, 1] + my + l21 * z0 + l22 * z1])
 
     def save(self, path: str | PathLike) -> None:
-        """Write one ``.npz`` (numpy appends the suffix if missing); no pickled objects."""
+        """Write one ``.npz`` (numpy appends the suffix if missing); no pickled objects. The
+        setting, when known, is stored as ``setting_<field>`` entries."""
         edges = {f"bin_edges_{k}": e for k, e in enumerate(self.bin_edges)}
         np.savez(
             path,
@@ -403,6 +470,7 @@ class ObservationModel:
             eye_position=self.eye_position,
             metadata=np.str_(self.metadata),
             shared_fractions=self.shared_fractions,
+            **_setting_arrays(self.setting),
             **edges,
         )
 
@@ -411,13 +479,13 @@ class ObservationModel:
         """Read a file written by ``save``; refuses other format versions."""
         with np.load(path, allow_pickle=False) as data:
             version = int(data["format_version"])
-            if version not in (1, FORMAT_VERSION):
+            if version not in (1, 2, FORMAT_VERSION):
                 raise ValueError(f"observation model format {version}, expected {FORMAT_VERSION}")
             edges = [data[f"bin_edges_{k}"] for k in range(len(FEATURE_NAMES))]
             shared = data["shared_fractions"] if version >= 2 else None
             return cls(
                 edges, data["means"], data["covs"], data["counts"], data["eye_position"], str(data["metadata"]),
-                shared,
+                shared, _setting_from(data),
             )
 
 
