@@ -115,22 +115,32 @@ def _search_points(scenario) -> np.ndarray:
     return search_points(scenario, types.SimpleNamespace(object_height=lambda: _height(scenario)))
 
 
+def _model(models: dict, file: str):
+    """The model of ``file`` (cached in ``models``), None if not learnt."""
+    if file not in models:
+        path = RepositoryPath(file)
+        models[file] = ObservationModel.load(path) if path.exists() else None
+    return models[file]
+
+
 def _trial_rows(logs: Path) -> list[dict]:
+    """One row per log: its labels and measures; the sightings' misfit
+    under the model the trial used and under the matched one."""
     rows, models = [], {}
     for path in sorted(logs.glob("*.json.gz")):
         log = diagnosis.read_trial_log(path)
         labels = log["labels"]
         scenario = trial_scenario(**{**labels, "models": "default"})
-        if labels["models"] == "matched":
-            scenario.perception.projection_model_file = observation_model_path(learnt_setting(scenario))
-        file = scenario.perception.projection_model_file
-        model = models.setdefault(file, ObservationModel.load(RepositoryPath(file)))
-        events = log["events"]
+        matched_file = observation_model_path(learnt_setting(scenario))
+        used_file = matched_file if labels["models"] == "matched" else scenario.perception.projection_model_file
+        events, matched = log["events"], _model(models, matched_file)
         rows.append({**labels, "placed": log["summary"]["objects_placed"],
                      "grasps_failed": log["summary"]["grasps_failed"],
                      "activity": diagnosis.arm_activity(events, DURATION),
+                     "delays": diagnosis.discovery_delays(events, DURATION),
                      "shares": diagnosis.decision_shares(events, _search_points(scenario)),
-                     "misfit": diagnosis.sighting_misfit(events, model)})
+                     "misfit": diagnosis.sighting_misfit(events, _model(models, used_file)),
+                     "misfit_matched": None if matched is None else diagnosis.sighting_misfit(events, matched)})
     return rows
 
 
@@ -143,9 +153,10 @@ def _condition_table(rows) -> list[str]:
     for row in rows:
         groups[(row["models"], row["noise"], row["sensitivity"], row["fov"], row["strategy"])].append(row)
     lines = ["| models | noise | sensitivity (cm) | fov (deg) | strategy | seeds | placed | options R / L | "
-             "idle s R / L | failed grasps | fallback share | fallback targets (share of fallbacks) | "
-             "sightings | mean d2 (fit: 2) | beyond 95% (fit: 0.05) |",
-             "|" + "---|" * 15]
+             "idle s R / L | failed grasps | new object unseen: median / mean s, share > 10 s | fallback share | "
+             "fallback targets (share of fallbacks) | sightings | mean d2 (fit: 2) | beyond 95% (fit: 0.05) | "
+             "mean d2, matched model |",
+             "|" + "---|" * 17]
     for (models, noise, sensitivity, fov, strategy), group in sorted(groups.items()):
         seeds = sorted(r["seed"] for r in group)
         decisions = sum(r["shares"]["decisions"] for r in group)
@@ -157,8 +168,12 @@ def _condition_table(rows) -> list[str]:
         n_sightings = sum(r["misfit"]["sightings"] for r in group)
         weights = [r["misfit"]["sightings"] for r in group]
 
-        def weighted(key, group=group, weights=weights):
-            return float(np.average([r["misfit"][key] for r in group], weights=weights))
+        def weighted(key, which="misfit", group=group, weights=weights):
+            if any(r[which] is None for r in group):
+                return float("nan")
+            return float(np.average([r[which][key] for r in group], weights=weights))
+
+        delays = np.concatenate([r["delays"] for r in group])
 
         lines.append(
             f"| {models} | {noise:g} | {sensitivity * 100:g} | {fov:g} | {strategy} | {seeds[0]}-{seeds[-1]} | "
@@ -166,8 +181,10 @@ def _condition_table(rows) -> list[str]:
             + " / ".join(f"{_mean(group, lambda r, s=s: r['activity'][s]['options']):.1f}" for s in SIDES) + " | "
             + " / ".join(f"{_mean(group, lambda r, s=s: r['activity'][s]['idle_s']):.0f}" for s in SIDES) + " | "
             f"{_mean(group, lambda r: r['grasps_failed']):.1f} | "
+            f"{np.median(delays):.1f} / {np.mean(delays):.1f}, {np.mean(delays > 10.0):.0%} | "
             f"{fallbacks / max(decisions, 1):.0%} of {decisions / len(group):.0f} | {target_text or '-'} | "
-            f"{n_sightings} | {weighted('mean_d2'):.2f} | {weighted('beyond_95'):.3f} |")
+            f"{n_sightings} | {weighted('mean_d2'):.2f} | {weighted('beyond_95'):.3f} | "
+            f"{weighted('mean_d2', 'misfit_matched'):.2f} |")
     return lines
 
 
@@ -192,13 +209,14 @@ def _paired_table(rows) -> list[str]:
 
 def _coverage_table(fovs) -> list[str]:
     lines = ["| fov (deg) | search point | right spawn region seen whole | left spawn region seen whole | "
-             "right container whole | left container whole |", "|" + "---|" * 6]
+             "right container whole | left container whole | search points it marks searched |", "|" + "---|" * 7]
     for fov in fovs:
         scenario = trial_scenario(fov, 1.0, "reward", 0.02, 0, "default")
         coverage = diagnosis.search_point_coverage(scenario, _search_points(scenario), _height(scenario))
         for name, row in coverage.items():
             lines.append(f"| {fov:g} | {name} | {row['right spawn']:.0%} | {row['left spawn']:.0%} | "
-                         f"{'yes' if row['right container'] else 'no'} | {'yes' if row['left container'] else 'no'} |")
+                         f"{'yes' if row['right container'] else 'no'} | {'yes' if row['left container'] else 'no'} | "
+                         f"{', '.join(row['marks searched'])} |")
     return lines
 
 

@@ -6,12 +6,15 @@ or wins. Three candidate mechanisms, each measured here:
 
 - how the arms spend their time: options run and the seconds an arm is
   idle (its policy waits when it has no target to act on) per arm
-  (``arm_activity``), and failed grasps;
+  (``arm_activity``), failed grasps, and how long a new object stays
+  unseen (``discovery_delays``);
 - what the reward strategy does when no look has any gain: the share of
   its decisions that fall back to the stalest search point, which points
   those are (``decision_shares``), and what each search point's view
-  shows of the spawn regions and containers at each field of view
-  (``search_point_coverage``, with the projection detector's geometry);
+  shows of the spawn regions and containers at each field of view, and
+  which search points the arbiter then counts as searched
+  (``search_point_coverage``, with the projection detector's geometry and
+  the arbiter's pinhole test);
 - how well the observation model fits the sightings it weighs: the
   squared Mahalanobis distance of every sighting of a resting object
   under the model the trial used (``sighting_misfit``; 2 on average and
@@ -31,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.projection import project_entities
 from gazedrake.perception.triangulation import intrinsics_from_camera_config
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
@@ -84,6 +88,23 @@ def decision_shares(events: list[dict], search_points: np.ndarray) -> dict:
         nearest = int(np.argmin(np.linalg.norm(search_points - np.asarray(event["point"]), axis=1)))
         targets[SEARCH_POINT_NAMES[nearest]] += 1
     return {"decisions": len(decisions), "fallbacks": len(fallbacks), "fallback_targets": dict(targets)}
+
+
+def discovery_delays(events: list[dict], duration: float) -> np.ndarray:
+    """Seconds from each object's spawn to its first sighting (an
+    observation that estimates it); an object never seen counts until the
+    trial's end (``duration``)."""
+    spawned, delays = {}, []
+    for event in events:
+        kind = event.get("event")
+        if kind == "spawn":
+            spawned[event["entity"]] = event["time"]
+        elif kind == "observation":
+            for entity in event["estimates"]:
+                if int(entity) in spawned:
+                    delays.append(event["time"] - spawned.pop(int(entity)))
+    delays += [duration - t for t in spawned.values()]
+    return np.array(delays, float)
 
 
 def resting_object_sightings(events: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -151,8 +172,11 @@ def search_point_coverage(scenario, search_points: np.ndarray, height: float) ->
     """For each search point (by name): the share of each side's spawn
     region where a lone object is seen whole (detected and clear of the
     image border, as the Triangulator uses it) by the projection
-    detector's geometry, and whether each container is seen whole."""
+    detector's geometry, whether each container is seen whole, and the
+    search points a look there marks as searched (those inside its view by
+    the arbiter's pinhole test of the point alone)."""
     camera = scenario.camera
+    fov_y_deg = float(camera.focal.y)
     intrinsics = intrinsics_from_camera_config(camera)
     grids = {side: spawn_grid(scenario, side, height) for side in SIDES}
     size = np.array(CONTAINER_SIZE)
@@ -171,5 +195,8 @@ def search_point_coverage(scenario, search_points: np.ndarray, height: float) ->
                for side in SIDES}
         row.update({f"{side} container": whole(boxes=[(CONTAINER_ENTITY_IDS[side], containers[side], size)])
                     for side in SIDES})
+        marked = in_field_of_view(pose[:3, 3], np.asarray(point, float), search_points, fov_y_deg,
+                                  camera.width / camera.height)
+        row["marks searched"] = [n for n, seen in zip(SEARCH_POINT_NAMES, marked) if seen]
         out[name] = row
     return out
