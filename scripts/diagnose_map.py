@@ -238,15 +238,30 @@ def _model_table(fovs, noises) -> list[str]:
     return lines
 
 
+def _commands(rows) -> list[str]:
+    """The ``run`` commands that made the logs, one per (models, noise,
+    field of view), from the logs' own labels."""
+    runs = collections.defaultdict(lambda: (set(), set(), set()))
+    for row in rows:
+        strategies, sensitivities, seeds = runs[(row["models"], row["noise"], row["fov"])]
+        strategies.add(row["strategy"])
+        sensitivities.add(row["sensitivity"])
+        seeds.add(row["seed"])
+    return [f"python scripts/diagnose_map.py run --models {models} --noise {noise:g} --fovs {fov:g} "
+            f"--strategies {' '.join(sorted(strategies))} --sensitivities {' '.join(f'{x:g}' for x in sorted(sens))} "
+            f"--seeds {' '.join(str(x) for x in sorted(seeds))}"
+            for (models, noise, fov), (strategies, sens, seeds) in sorted(runs.items())]
+
+
 def analyse(args) -> int:
     rows = _trial_rows(args.output / "logs")
     fovs = sorted({r["fov"] for r in rows}) or args.fovs
     noises = sorted({r["noise"] for r in rows}) or [args.noise]
     text = ["# The map's field-of-view columns: diagnosis", "",
-            f"{len(rows)} trials of {DURATION:g} s (projection detector, zero decision time), from "
-            f"`python scripts/diagnose_map.py run ...` and `python scripts/diagnose_map.py analyse`; "
-            "models: `default` = the scenario's own model (learnt at 38.6 deg) at every field of view, "
+            f"{len(rows)} trials of {DURATION:g} s (projection detector, zero decision time), made by the "
+            "commands below; models: `default` = the scenario's own model (learnt at 38.6 deg) at every field of view, "
             "`matched` = the model learnt at the trial's field of view and noise.", "",
+            "```bash", *_commands(rows), "python scripts/diagnose_map.py analyse", "```", "",
             "## Per condition (means over seeds)", "", *_condition_table(rows), "",
             "## Reward against round robin, seed by seed", "", *_paired_table(rows), "",
             "## What each search point's view shows (projection geometry, a lone object or container)", "",
