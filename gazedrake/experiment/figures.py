@@ -86,7 +86,7 @@ def paper_figure(stats, tests, title: str):
                         for s in sensitivities])
     ax.set_ylabel("objects correctly placed per trial\n(mean, 95% CI)")
     ax.set_ylim(0, top * 1.08 + 0.5)
-    ax.set_title(f"{title}\n* / ** above a bar: reward differs from it "
+    ax.set_title(f"{title}\n* / ** above a bar: reward differs from it\n"
                  "(two-tailed Welch t-test, Holm-corrected p < 0.05 / 0.01)",
                  fontsize=9)
     ax.grid(axis="y", alpha=0.3)
