@@ -45,7 +45,7 @@ from gazedrake.replay import BeliefMarker, GazeMarker
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.scenario import RepositoryPath, Scenario
-from gazedrake.task_model import SIDES, side_xy
+from gazedrake.task_model import SIDES, side_xy, spawn_cells
 from gazedrake.trial_log import EventLogSink, TrialLog
 from gazedrake.world import task
 from gazedrake.world.scene import PARKED_POSITION, AddScene, MakeHumanoidPlant, Scene, table_bounds
@@ -317,13 +317,19 @@ def search_points(scenario, scene) -> np.ndarray:
     return np.array(points)
 
 
+def container_places(scenario) -> dict:
+    """Side -> the usual place (3,) of its container's centre, which the
+    robot knows before it has seen the container."""
+    height = scenario.table.top_height + CONTAINER_SIZE[2] / 2
+    return {side: np.array([*side_xy(scenario.workspace.container_xy, side), height]) for side in SIDES}
+
+
 def spawn_regions(scenario, scene) -> dict:
-    """Side -> a 3 x 3 grid of points over its spawn region."""
+    """Side -> the centres (K, 3) of the equal cells that tile its spawn
+    region (``task_model.spawn_cells``): where the robot expects new objects."""
     workspace = scenario.workspace
-    grid = [[x, y] for x in np.linspace(*workspace.spawn_x, 3)
-            for y in np.linspace(*workspace.spawn_y, 3)]
-    return {side: np.array([[*side_xy(xy, side), scene.object_height()]
-                            for xy in grid]) for side in SIDES}
+    return {side: spawn_cells(workspace.spawn_x, workspace.spawn_y, side, scene.object_height())
+            for side in SIDES}
 
 
 def _strategy(shared: _Shared):
@@ -343,6 +349,8 @@ def _strategy(shared: _Shared):
         search_points=shared.search_points,
         spawn_regions=spawn_regions(scenario, scene),
         fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
+        object_radius=OBJECT_RADIUS, container_places=container_places(scenario),
+        container_radius=float(np.linalg.norm(CONTAINER_SIZE) / 2),
         sensitivity=shared.success_model,
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
@@ -359,9 +367,10 @@ def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):
         decision_time_mode=scenario.arbiter.decision_time,
         fixed_decision_time=scenario.arbiter.fixed_decision_time,
         paper_decision_time=scenario.arbiter.paper_decision_time,
-        search_points=shared.search_points,
+        spawn_cells=spawn_regions(scenario, shared.scene),
         camera_fov_y_deg=camera.focal.y,
         camera_aspect=camera.width / camera.height,
+        object_radius=OBJECT_RADIUS,
         initial_objects=scenario.task.initial_objects,
         spawn_period=scenario.task.spawn_period))
     for side, arm in arms.items():

@@ -133,6 +133,21 @@ def side_xy(xy_right, side) -> np.ndarray:
     return np.array([xy_right[0], SIDE_SIGN[side] * xy_right[1]])
 
 
+SPAWN_CELLS_PER_AXIS = 4
+"""A spawn region is tiled by 4 x 4 equal cells (2 x 3 cm at the paper's
+8 x 12 cm region): fine enough that the share of a region a view holds is
+counted in steps of 1/16, coarse enough to cost little per decision."""
+
+
+def spawn_cells(spawn_x, spawn_y, side, height) -> np.ndarray:
+    """Centres (16, 3) of the equal cells tiling ``side``'s spawn region
+    (``spawn_x``, ``spawn_y``: the right side's bounds) at ``height``."""
+    def centres(bounds):
+        edges = np.linspace(*bounds, SPAWN_CELLS_PER_AXIS + 1)
+        return (edges[:-1] + edges[1:]) / 2
+    return np.array([[*side_xy([x, y], side), height] for x in centres(spawn_x) for y in centres(spawn_y)])
+
+
 CONTAINER_ENTITY_IDS = {side: i for i, side in enumerate(SIDES)}
 """Entity id of each side's container: the containers come first."""
 

@@ -209,14 +209,15 @@ def _paired_table(rows) -> list[str]:
 
 def _coverage_table(fovs) -> list[str]:
     lines = ["| fov (deg) | search point | right spawn region seen whole | left spawn region seen whole | "
-             "right container whole | left container whole | search points it marks searched |", "|" + "---|" * 7]
+             "right container whole | left container whole | right / left spawn cells it marks searched |",
+             "|" + "---|" * 7]
     for fov in fovs:
         scenario = trial_scenario(fov, 1.0, "reward", 0.02, 0, "default")
         coverage = diagnosis.search_point_coverage(scenario, _search_points(scenario), _height(scenario))
         for name, row in coverage.items():
             lines.append(f"| {fov:g} | {name} | {row['right spawn']:.0%} | {row['left spawn']:.0%} | "
                          f"{'yes' if row['right container'] else 'no'} | {'yes' if row['left container'] else 'no'} | "
-                         f"{', '.join(row['marks searched'])} |")
+                         f"{row['right cells marked']:.0%} / {row['left cells marked']:.0%} |")
     return lines
 
 

@@ -1,5 +1,5 @@
 """The GazeArbiter on its own: what it hands a strategy, in particular the
-search points' staleness as production computes and uses it."""
+spawn cells' staleness as production computes and uses it."""
 
 import numpy as np
 import pytest
@@ -18,6 +18,10 @@ from gazedrake.task_model import SIDES, ArmPosition, ArmState, HandStatus, Table
 LOOK = np.array([0.30, -0.15, 0.02])
 SEARCH_POINTS = np.array([[0.30, -0.15, 0.02], [0.30, 0.60, 0.02]])
 """The first is where the eyes look; the second is far outside the view."""
+
+SPAWN_CELLS = {"right": SEARCH_POINTS, "left": SEARCH_POINTS[1:]}
+"""The right side's cells: one where the eyes look, one far outside the
+view; the left side's: the far one."""
 
 IDLE = ArmState(ArmPosition.ON_TABLE, HandStatus.EMPTY, TableStatus.EMPTY)
 
@@ -41,8 +45,9 @@ def _decide_once(time, placements):
     strategy = RecordingStrategy()
     arbiter = GazeArbiter(
         strategy=strategy, decision_time_mode="zero", fixed_decision_time=0.0,
-        search_points=SEARCH_POINTS, camera_fov_y_deg=50.0,
-        camera_aspect=320 / 240, initial_objects=2, spawn_period=60.0)
+        spawn_cells=SPAWN_CELLS, camera_fov_y_deg=50.0,
+        camera_aspect=320 / 240, object_radius=0.02, initial_objects=2,
+        spawn_period=60.0)
     context = arbiter.CreateDefaultContext()
     context.SetTime(time)
     q_head = gaze_geometry.solve_head_angles(LOOK)
@@ -61,24 +66,30 @@ def _decide_once(time, placements):
 
 @pytest.mark.parametrize("time, placements, expected", [
     (0.0, 0, 2.0), (130.0, 1, 5.0), (59.9, 3, 5.0)])
-def test_staleness_counts_the_objects_expected_since_a_point_was_seen(
+def test_staleness_counts_the_objects_expected_since_a_cell_was_seen(
         time, placements, expected):
-    """Initial objects, one per spawn period, one per placement: the point
+    """Initial objects, one per spawn period, one per placement: the cell
     in view has just been seen, the other never was since the start."""
     inputs = _decide_once(time, placements)
-    np.testing.assert_array_equal(inputs.search_unseen_spawns,
+    np.testing.assert_array_equal(inputs.spawn_unseen["right"],
                                   [0.0, expected])
+    np.testing.assert_array_equal(inputs.spawn_unseen["left"], [expected])
 
 
 def test_the_gaze_problem_reads_the_staleness_as_objects(q, model):
     """As production passes it on: p_new = 1 - 2^-k for k expected objects
-    unseen."""
+    unseen in a view of the whole region, k times the share of the cells in
+    view for part of it (the far point's view holds one of the two right
+    cells)."""
     inputs = _decide_once(130.0, 1)
     strategy = ProblemStrategy(name="reward", settings=ProblemSettings(
         seed=0, q=q, model=model, search_points=SEARCH_POINTS,
-        spawn_regions={side: SEARCH_POINTS for side in SIDES},
-        fov_y_deg=50.0, aspect=320 / 240, sensitivity=0.01,
+        spawn_regions=SPAWN_CELLS, container_places={}, container_radius=0.07,
+        fov_y_deg=50.0, aspect=320 / 240, object_radius=0.02,
+        sensitivity=0.01,
         n_observations=5, fixation_cycle_time=0.75, discount=0.9))
     problem = strategy.problem(inputs)
-    np.testing.assert_allclose(problem.p_new(), [0.0, 1.0 - 2.0**-5])
+    p_new = problem.p_new()
+    np.testing.assert_allclose(p_new["right"], [0.0, 1.0 - 2.0**-2.5])
+    np.testing.assert_allclose(p_new["left"], [0.0, 1.0 - 2.0**-5])
     assert [a.side for a in problem.arms] == list(SIDES)

@@ -39,6 +39,15 @@ def test_vertical_edge_at_half_the_vertical_fov():
     assert in_field_of_view(EYE, ahead, points, FOV_Y, ASPECT).tolist() == [True, True, False, False]
 
 
+def test_a_sphere_is_wholly_in_view_when_its_angular_radius_fits_inside_the_edge():
+    """A 2 cm sphere 0.5 m away subtends asin(0.04) = 2.29 deg: centred 22.5 deg up (or down) it
+    ends at 24.79 deg, inside the 25 deg edge; at 23 deg it crosses it, though its centre is in view."""
+    ahead = _level()
+    points = np.array([_level(0.0, 22.5), _level(0.0, -22.5), _level(0.0, 23.0), _level(0.0, -23.0)])
+    assert in_field_of_view(EYE, ahead, points, FOV_Y, ASPECT).tolist() == [True] * 4
+    assert in_field_of_view(EYE, ahead, points, FOV_Y, ASPECT, radius=0.02).tolist() == [True, True, False, False]
+
+
 def test_the_vertical_limit_is_narrower_than_the_horizontal_one():
     ahead = _level()
     side, up = _level(28.0), _level(0.0, 28.0)

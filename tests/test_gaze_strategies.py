@@ -44,6 +44,7 @@ def _region(y_low, y_high):
 
 
 REGIONS = {"right": _region(-0.35, -0.1), "left": _region(0.1, 0.35)}
+CONTAINER_PLACES = {"right": np.array([0.35, -0.3, CONTAINER_Z]), "left": np.array([0.35, 0.3, CONTAINER_Z])}
 
 
 def _belief(entity_id, centre, spread, kind="object", n=500, seed=None):
@@ -53,9 +54,20 @@ def _belief(entity_id, centre, spread, kind="object", n=500, seed=None):
     return EntityBelief(entity_id, kind, height, particles, np.full(n, 1 / n), 0.0, 0.0)
 
 
-def _problem(q, model, arms, beliefs, staleness=(0.0, 0.0, 0.0), search=SEARCH, seed=0, **kwargs):
+def _cell_staleness(staleness):
+    """Side -> (16,) objects unseen per spawn cell: a number per side fills all its cells."""
+    staleness = staleness or {}
+    return {side: np.full(len(cells), staleness.get(side, 0.0)) if np.ndim(staleness.get(side, 0.0)) == 0
+            else np.asarray(staleness[side], dtype=float) for side, cells in REGIONS.items()}
+
+
+def _problem(q, model, arms, beliefs, staleness=None, search=SEARCH, seed=0, **kwargs):
+    """A decision at EYE; ``staleness`` maps a side to the objects unseen in each of its cells
+    (a number: in every cell). From EYE the table-centre point sees 12 of the 16 right cells
+    and 13 of the left ones, the side points all of their side and none of the other."""
     return GazeProblem(time=10.0, arms=tuple(arms), beliefs=tuple(beliefs), search_points=search,
-                       search_staleness=np.asarray(staleness, dtype=float), spawn_regions=REGIONS,
+                       spawn_staleness=_cell_staleness(staleness), spawn_regions=REGIONS,
+                       container_places=CONTAINER_PLACES, container_radius=0.07,
                        eye_position=EYE, q=q, model=model, rng=np.random.default_rng(seed), **kwargs)
 
 
@@ -76,7 +88,7 @@ def test_the_arm_with_the_uncertain_target_gets_the_gaze(q, model, uncertain_sid
 
 
 def test_with_both_targets_certain_the_gains_vanish_and_gaze_searches(q, model):
-    problem = _two_graspers(q, model, 0.001, 0.001, staleness=(3.0, 9.0, 1.0))
+    problem = _two_graspers(q, model, 0.001, 0.001, staleness={"right": 9.0, "left": 1.0})
     for gain in arm_gains(problem, observed_values):
         assert abs(gain.gain) < 1e-5
     choice = RewardStrategy().decide(problem)
@@ -93,7 +105,7 @@ def test_the_chosen_arm_never_has_a_negative_gain(q, model):
         states = [TO_GRASP, TO_RELEASE]
         arms = [ArmOutlook("right", states[rng.integers(2)], 0),
                 ArmOutlook("left", states[rng.integers(2)], 1)]
-        problem = _problem(q, model, arms, beliefs, search=SEARCH[:0], staleness=(), seed=seed)
+        problem = _problem(q, model, arms, beliefs, search=SEARCH[:0], seed=seed)
         gains = arm_gains(problem, observed_values)
         assert gains[gv.select_arm(gains)].gain > -1e-3
 
@@ -103,7 +115,7 @@ def test_peripheral_vision_counts(q, model):
     sharp_periphery = ObservationModel.synthetic(EYE, foveal_std=0.002, peripheral_std=0.006)
     beliefs = [_belief(2, (0.4, -0.15), 0.012), _belief(5, (0.43, -0.1), 0.001), _belief(6, (0.3, 0.4), 0.001)]
     problem = _problem(q, sharp_periphery, [ArmOutlook("right", TO_GRASP, 2)], beliefs, search=SEARCH[:0],
-                       staleness=(), n_observations=200)
+                       n_observations=200)
     assert problem.sees(2).tolist() == [True, True, False]
     (gain,) = arm_gains(problem, observed_values)
     assert gain.values[1] > gain.current + 0.05
@@ -143,14 +155,28 @@ def test_reward_uncertainty_takes_the_largest_value_not_the_largest_gain(q, mode
 def test_an_arm_that_needs_search_looks_at_its_side(q, model):
     arms = [ArmOutlook("right", IDLE, needs_search=True), ArmOutlook("left", TO_GRASP, 3)]
     beliefs = [_belief(3, (0.4, 0.2), 0.001)]
-    problem = _problem(q, model, arms, beliefs, staleness=(0.5, 0.5, 5.0))
+    problem = _problem(q, model, arms, beliefs, staleness={"right": 0.5, "left": 5.0})
     assert problem.coverage["right"].tolist() == [True, True, False]
     choice = RewardStrategy().decide(problem)
     assert choice.entity_id == -1 and choice.values["arm"] == "right" and choice.values["fallback"] == 0.0
     assert choice.values["candidate"] in (1, 2)  # a search point covering the right side
     gain = choice.values["right_gain"]
-    staler = RewardStrategy().decide(_problem(q, model, arms, beliefs, staleness=(1.0, 1.0, 5.0)))
+    staler = RewardStrategy().decide(_problem(q, model, arms, beliefs, staleness={"right": 1.0, "left": 5.0}))
     assert staler.values["right_gain"] > gain > 0.0
+
+
+def test_an_arm_holding_an_object_looks_for_its_unseen_container_at_its_usual_place(q, model):
+    """No container in memory and an object in the hand: the search value goes to the views
+    that hold the container's usual place whole, whatever the spawn cells' staleness."""
+    carrying = ArmState(ArmPosition.ON_TABLE, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+    arms = [ArmOutlook("right", carrying, needs_search=True)]
+    search = np.vstack([SEARCH, CONTAINER_PLACES["right"]])
+    problem = _problem(q, model, arms, [], search=search, staleness={"right": 5.0, "left": 5.0})
+    holds = problem.container_in_view["right"]
+    assert holds[3] and not holds[2]
+    choice = RewardStrategy().decide(problem)
+    assert choice.values["fallback"] == 0.0 and holds[choice.search_index]
+    assert choice.values["right_gain"] > 0.0
 
 
 # --- baselines ---------------------------------------------------------------------------
@@ -167,7 +193,7 @@ def _round_robin(n_decisions, problem_after):
 def test_round_robin_cycles_through_the_entities_in_memory_in_id_order(q, model):
     beliefs = [_belief(7, (0.5, 0.1), 0.01), _belief(2, (0.4, -0.2), 0.01), _belief(5, (0.35, 0.2), 0.01)]
     arms = [ArmOutlook("right", IDLE)]
-    chosen = _round_robin(5, lambda last: _problem(q, model, arms, beliefs, search=SEARCH[:2], staleness=(0, 0),
+    chosen = _round_robin(5, lambda last: _problem(q, model, arms, beliefs, search=SEARCH[:2],
                                                    last_visited=last))
     assert [c.entity_id for c in chosen] == [2, 5, 7, 2, 5]
     np.testing.assert_allclose(chosen[0].point, beliefs[1].position3)
@@ -216,13 +242,25 @@ def test_uncertainty_picks_the_most_uncertain_entity(q, model):
 
 
 def test_uncertainty_values_search_points_by_new_entity_probability(q, model):
-    problem = _problem(q, model, [ArmOutlook("right", IDLE)], [], staleness=(0.0, 1.0, 2.0))
-    reductions = uncertainty_reductions(problem)
-    p_new = gv.new_entity_probability(problem.search_staleness, problem.new_entity_rate)
-    expected = sum(np.where(problem.coverage[side], p_new * spawn_spread(REGIONS[side]), 0.0) for side in REGIONS)
-    np.testing.assert_allclose(reductions, expected)
-    assert reductions[0] == 0.0 and reductions[2] > reductions[1] > 0.0
+    """Two objects unseen on the left: the centre sees 13 of its 16 cells, the left point all."""
+    problem = _problem(q, model, [ArmOutlook("right", IDLE)], [], staleness={"left": 2.0})
+    spread = spawn_spread(REGIONS["left"])
+    expected = [(1 - 2 ** -(2.0 * 13 / 16)) * spread, 0.0, (1 - 2**-2.0) * spread]
+    np.testing.assert_allclose(uncertainty_reductions(problem), expected)
     assert UncertaintyStrategy().decide(problem).values["candidate"] == 2
+
+
+def test_a_search_point_counts_only_the_unseen_objects_of_the_cells_in_its_view(q, model):
+    """Eight objects expected in the four right cells the table centre does not see: the centre's
+    view holds none of them, the right point's a quarter of the region's worth (2 objects)."""
+    centre_sees = in_field_of_view(EYE, SEARCH[0], REGIONS["right"], 50.0, 320 / 240)
+    assert centre_sees.sum() == 12
+    problem = _problem(q, model, [ArmOutlook("right", IDLE, needs_search=True)], [],
+                       staleness={"right": np.where(centre_sees, 0.0, 8.0)})
+    np.testing.assert_allclose(problem.search_staleness["right"], [0.0, 2.0, 0.0])
+    np.testing.assert_allclose(problem.p_new()["right"], [0.0, 0.75, 0.0])
+    assert problem.coverage["right"].tolist() == [True, True, False]
+    assert RewardStrategy().decide(problem).search_index == 1
 
 
 # --- every strategy ---------------------------------------------------------------------
@@ -231,7 +269,7 @@ def test_uncertainty_values_search_points_by_new_entity_probability(q, model):
 def test_every_strategy_answers_a_gaze_choice_with_a_plain_log(q, model, name):
     beliefs = [_belief(0, (0.35, -0.3), 0.01, kind="container"), _belief(2, (0.45, -0.1), 0.015)]
     arms = [ArmOutlook("right", TO_GRASP, 2), ArmOutlook("left", IDLE, needs_search=True)]
-    problem = _problem(q, model, arms, beliefs, staleness=(1.0, 2.0, np.inf))
+    problem = _problem(q, model, arms, beliefs, staleness={"right": 1.0, "left": np.inf})
     choice = STRATEGIES[name]().decide(problem)
     assert isinstance(choice, GazeChoice) and choice.point.shape == (3,)
     candidate = choice.values["candidate"]
@@ -245,12 +283,11 @@ def test_problem_checks_its_inputs(q, model):
     problem = _problem(q, model, [ArmOutlook("right", TO_GRASP, 2)], beliefs)
     assert problem.entity_ids.tolist() == [2, 5]
     with pytest.raises(ValueError):
-        _problem(q, model, [ArmOutlook("right", IDLE)], beliefs, staleness=(0.0,))
+        _problem(q, model, [ArmOutlook("right", IDLE)], beliefs, staleness={"right": np.zeros(3)})
     with pytest.raises(ValueError):
         RewardStrategy().decide(_problem(q, model, [ArmOutlook("right", TO_GRASP, 9)], beliefs))
     with pytest.raises(ValueError):
-        RandomStrategy().decide(_problem(q, model, [ArmOutlook("right", IDLE)], [], search=SEARCH[:0],
-                                         staleness=()))
+        RandomStrategy().decide(_problem(q, model, [ArmOutlook("right", IDLE)], [], search=SEARCH[:0]))
 
 
 # --- the reward strategy against gains computed here ------------------------------------

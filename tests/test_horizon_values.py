@@ -156,13 +156,13 @@ def test_a_look_that_serves_both_arms_counts_for_both(q, model):
 def test_with_nothing_to_gain_or_find_it_falls_back_to_the_stalest_search_point(q, model):
     arms = [ArmOutlook("right", IDLE), ArmOutlook("left", IDLE)]
     choice = HorizonRewardStrategy().decide(_horizon_problem(q, model, arms, [_belief(5, (0.4, -0.1), 0.01)],
-                                                             staleness=(1.0, 4.0, 2.0)))
+                                                             staleness={"right": 4.0, "left": 1.0}))
     assert choice.values["basis"] == "fallback" and choice.values["candidate"] == 1 + 1
 
 
 def test_an_arm_that_needs_a_search_looks_by_the_search_value(q, model):
     arms = [ArmOutlook("right", IDLE, needs_search=True), ArmOutlook("left", IDLE)]
-    choice = HorizonRewardStrategy().decide(_horizon_problem(q, model, arms, [], staleness=(1.0, 1.0, 1.0)))
+    choice = HorizonRewardStrategy().decide(_horizon_problem(q, model, arms, [], staleness={"right": 1.0, "left": 1.0}))
     problem = _horizon_problem(q, model, arms, [])
     assert choice.values["basis"] == "search" and problem.coverage["right"][choice.search_index]
 
@@ -179,8 +179,7 @@ def _cluster_problem(q, model, seed):
     target = _belief(5, (0.4, -0.15), 0.008)
     others = [_belief(10 + k, (0.4 + 0.01 * np.cos(k), -0.15 + 0.01 * np.sin(k)), 0.002) for k in range(8)]
     arm = ArmOutlook("right", TO_GRASP, 5, decision_at=NOW - 1.0)
-    return _horizon_problem(q, model, [arm], [target, *others], seed=seed, search=SEARCH[:0],
-                            staleness=())
+    return _horizon_problem(q, model, [arm], [target, *others], seed=seed, search=SEARCH[:0])
 
 
 def test_the_value_of_the_chosen_look_is_not_biased_upward_as_the_papers_gain_is(q, model):

@@ -72,20 +72,20 @@ def _coverage(fov_y_deg):
     scenario = LoadScenario(data=f"camera: {{focal: !FovDegrees {{y: {fov_y_deg!r}}}}}", check_files=False)
     height = scenario.table.top_height + 0.02
     points = search_points(scenario, type("Scene", (), {"object_height": staticmethod(lambda: height)}))
-    return diagnosis.search_point_coverage(scenario, points, height)["table centre"]
+    return diagnosis.search_point_coverage(scenario, points, height)
 
 
-def test_from_31_degrees_a_look_at_the_table_centre_marks_both_spawn_regions_searched():
-    """The map's 31-degree mechanism: the arbiter counts a search point as
-    searched when the point itself is in view. From 30.9 degrees on, one
-    look at the table centre (the reward strategy's fallback) does that for
-    both spawn regions, while at 30.9 degrees it shows each of them whole
-    over less than half its area (at 38.6 over more); at 23.2 degrees it
-    marks neither, so they stay due for a search."""
-    narrow, thirty_one, default = _coverage(23.2), _coverage(30.9), _coverage(38.6)
-    spawn_regions = {"right spawn region", "left spawn region"}
-    assert not spawn_regions & set(narrow["marks searched"])
-    for view in (thirty_one, default):
-        assert spawn_regions <= set(view["marks searched"])
-    assert max(thirty_one["right spawn"], thirty_one["left spawn"]) < 0.5
-    assert min(default["right spawn"], default["left spawn"]) > 0.5
+def test_a_look_marks_searched_the_share_of_each_spawn_region_it_shows_whole():
+    """The map's 31-degree mechanism, fixed: the arbiter counted a search
+    point as searched when the point itself was in view, so from 30.9
+    degrees one look at the table centre cleared both spawn regions while
+    it showed each whole over less than half its area. Now it marks the
+    spawn cells where an object would be seen whole: at every field of
+    view and search point, the share marked is the share seen whole, to
+    within the cells' resolution (1/16) and the sampling of the area."""
+    for fov in (23.2, 30.9, 38.6, 46.3):
+        for name, row in _coverage(fov).items():
+            for side in ("right", "left"):
+                assert abs(row[f"{side} cells marked"] - row[f"{side} spawn"]) <= 0.15, (fov, name, side)
+    thirty_one = _coverage(30.9)["table centre"]
+    assert max(thirty_one["right cells marked"], thirty_one["left cells marked"]) <= 0.5

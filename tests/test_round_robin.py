@@ -15,7 +15,7 @@ def _visits(q, model, memories):
     visited, last = [], -1
     for k, ids in enumerate(memories):
         beliefs = [_belief(i, (0.3 + 0.02 * i, 0.01 * i), 0.01) for i in ids]
-        choice = RoundRobinStrategy().decide(_problem(q, model, ARMS, beliefs, search=SEARCH[:2], staleness=(0, 0),
+        choice = RoundRobinStrategy().decide(_problem(q, model, ARMS, beliefs, search=SEARCH[:2],
                                                       decision_count=k, last_visited=last))
         visited.append(choice.entity_id)
         last = choice.loop_key

@@ -53,7 +53,9 @@ def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: Obser
     regions = {"right": np.array([[0.45, -0.2, 0.0]]), "left": np.array([[0.45, 0.2, 0.0]])}
     return GazeProblem(
         time=10.0, arms=arms, beliefs=tuple(containers + objects), search_points=SEARCH_POINTS,
-        search_staleness=np.full(len(SEARCH_POINTS), 5.0), spawn_regions=regions, eye_position=EYE,
+        spawn_staleness={side: np.full(len(cells), 5.0) for side, cells in regions.items()}, spawn_regions=regions,
+        container_places={"right": np.array([0.35, -0.3, 0.015]), "left": np.array([0.35, 0.3, 0.015])},
+        eye_position=EYE,
         q=q, model=model, rng=rng, n_observations=N_OBSERVATIONS,
     )
 

@@ -50,9 +50,10 @@ class ArbiterState(Immutable):
     pending: FixationCommand | None = None
     release_time: float = 0.0
     decision_count: int = 0
-    search_spawns_seen: tuple = ()
-    """For each search point, how many objects the robot expected to have
-    appeared when it was last inside the camera's view (0: never)."""
+    cell_spawns_seen: tuple = ()
+    """For each spawn cell (the sides' cells in ``SIDES`` order), how many
+    objects the robot expected to have appeared when the cell's centre was
+    last inside the camera's view (0: never)."""
 
     target_counts: tuple = (0,) * len(FIXATION_TARGETS)
     """Decisions so far per kind of target (``FIXATION_TARGETS``)."""
@@ -81,10 +82,11 @@ class DecisionInputs:
     eye_position: np.ndarray
     """The right eye's position at the fixation just read."""
 
-    search_unseen_spawns: np.ndarray
-    """(S,) objects expected to have appeared since each search point was
-    last in view: the robot knows the task's rule (the initial objects, one
-    every spawn period, one after each of its placements)."""
+    spawn_unseen: dict
+    """Side -> (K,) objects expected to have appeared since each of that
+    side's spawn cells was last in view: the robot knows the task's rule
+    (the initial objects, one every spawn period, one after each of its
+    placements)."""
 
     last_visited: int = -1
     """The loop key of the last decided fixation (``ArbiterState``)."""
@@ -112,19 +114,23 @@ class GazeArbiter(LeafSystem):
     """
 
     def __init__(self, *, strategy, decision_time_mode, fixed_decision_time,
-                 search_points, camera_fov_y_deg, camera_aspect,
+                 spawn_cells, camera_fov_y_deg, camera_aspect, object_radius,
                  initial_objects, spawn_period,
                  paper_decision_time=0.5):
-        """``search_points`` (S, 3) are the fixed places worth a look before
-        anything is known there; the arbiter keeps, for each, how many
-        objects had appeared (as far as the robot can know) when it was last
-        inside the camera's view (by the pinhole test of ``field_of_view``),
-        for the strategies' search values."""
+        """``spawn_cells`` maps each side to the centres (K, 3) of the equal
+        cells that tile its spawn region, where new objects appear; the
+        arbiter keeps, for each cell, how many objects had appeared (as far
+        as the robot can know) when it was last seen: when an object of
+        ``object_radius`` at its centre was wholly inside the camera's view
+        (``field_of_view.in_field_of_view``), as the triangulation needs an
+        object clear of the image border. A look marks searched only the
+        cells it saw, so a view of part of a region leaves the rest stale."""
         super().__init__()
         self._initial_objects = initial_objects
         self._spawn_period = spawn_period
-        self._search_points = np.asarray(search_points, float).reshape(-1, 3)
-        self._fov = (camera_fov_y_deg, camera_aspect)
+        self._cell_sides = tuple(side for side in SIDES for _ in spawn_cells[side])
+        self._cells = np.vstack([np.asarray(spawn_cells[side], float).reshape(-1, 3) for side in SIDES])
+        self._fov = (camera_fov_y_deg, camera_aspect, object_radius)
         if decision_time_mode not in DECISION_TIME_MODES:
             raise ValueError(f"unknown decision time {decision_time_mode}")
         self._strategy = strategy
@@ -139,7 +145,7 @@ class GazeArbiter(LeafSystem):
         self._gaze = self.DeclareAbstractInputPort("gaze_state",
                                                    Value(GazeState()))
         self._index = self.DeclareAbstractState(Value(ArbiterState(
-            search_spawns_seen=(0.0,) * len(self._search_points))))
+            cell_spawns_seen=(0.0,) * len(self._cells))))
         self._command_index = self.DeclareAbstractState(
             Value(FixationCommand()))
         self.DeclareStateOutputPort("fixation_command", self._command_index)
@@ -188,22 +194,27 @@ class GazeArbiter(LeafSystem):
                      + np.floor(time / self._spawn_period) + placements)
 
     def _searched(self, arbiter, gaze, eye, spawns) -> tuple:
-        """Search-point sightings after the fixation just read."""
-        seen = in_field_of_view(eye, gaze.point, self._search_points,
-                                *self._fov)
-        return tuple(np.where(seen, spawns, arbiter.search_spawns_seen))
+        """Spawn-cell sightings after the fixation just read."""
+        seen = in_field_of_view(eye, gaze.point, self._cells, *self._fov)
+        return tuple(np.where(seen, spawns, arbiter.cell_spawns_seen))
+
+    def _unseen_by_side(self, arbiter, spawns) -> dict:
+        """Side -> (K,) objects expected since each cell was last seen."""
+        unseen = spawns - np.array(arbiter.cell_spawns_seen)
+        sides = np.array(self._cell_sides)
+        return {side: unseen[sides == side] for side in SIDES}
 
     def _decide(self, context, arbiter, time, log) -> ArbiterState:
         gaze = self._gaze.Eval(context)
         eye = gaze_geometry.eye_pose_world(gaze.q_goal)[:3, 3]
         beliefs = self._beliefs.Eval(context)
         spawns = self.expected_spawns(time, beliefs.placements)
-        arbiter = dc.replace(arbiter, search_spawns_seen=self._searched(
+        arbiter = dc.replace(arbiter, cell_spawns_seen=self._searched(
             arbiter, gaze, eye, spawns))
         inputs = DecisionInputs(
             time, arbiter.decision_count, beliefs,
             {side: port.Eval(context) for side, port in self._arms.items()},
-            gaze, eye, spawns - np.array(arbiter.search_spawns_seen),
+            gaze, eye, self._unseen_by_side(arbiter, spawns),
             arbiter.last_visited)
         start = wall_clock.perf_counter()
         decision = self._strategy.decide(inputs)

@@ -37,8 +37,9 @@ search point) and plain numbers for the log.
 
 Fallback of the value-based strategies (the paper is silent): when no look is
 expected to change any arm's value (every gain at most ``min_gain``), they
-look at the stalest search point (ties: the first), so an idle gaze keeps
-the memory fresh. Without search points they take the best candidate anyway.
+look at the stalest search point (the most objects expected unseen in its
+view; ties: the first), so an idle gaze keeps the memory fresh. Without
+search points they take the best candidate anyway.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ from gazedrake.messages import ArmOutlook
 from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.task_model import HandStatus
 
 DEFAULT_MIN_GAIN = 1e-6
 """Gain (reward units) at or below which a look counts as worthless."""
@@ -67,12 +69,19 @@ class GazeProblem:
     ``time`` is the simulator time of the decision (logged). ``beliefs`` are
     sorted by entity id on construction; each is a candidate fixation, so the
     caller leaves out what is not worth a look (a held object, say). ``spawn_regions``
-    maps each arm's side to points (K, 3) covering the table area where that
-    side's new entities appear; a search point covers a side when one of
-    them is in its view. ``search_staleness`` (S,) counts the objects
-    expected to have appeared since any part of each search point's view
-    was last seen (inf: never); ``new_entity_rate`` turns it into p_new
-    (``gaze_values.new_entity_probability``).
+    maps each arm's side to the centres (K, 3) of K equal cells that tile the
+    table area where that side's new entities appear; a search point covers
+    a side when one of them is in its view. ``spawn_staleness`` maps each
+    side to (K,): the objects expected to have appeared since each cell was
+    last seen (inf: never), a cell counting as seen when an object of
+    ``object_radius`` at its centre is wholly in view. A search point's staleness for a side
+    (``search_staleness``) is the sum over the cells in its view divided by
+    K, so a view of the whole region counts every unseen object and a view
+    of part of it only that part's share; ``new_entity_rate`` turns it into
+    p_new (``gaze_values.new_entity_probability``). ``container_places``
+    maps each side to the usual place (3,) of its container: an arm that
+    holds an object and has never seen its container searches there
+    (``search_inputs``).
     ``discount`` is the SMDP's gamma. ``diffusion_std`` and
     ``unseen_interval`` are the memory's unseen-diffusion rule (for
     ``reward_horizon``). ``last_visited`` is the loop key
@@ -84,14 +93,19 @@ class GazeProblem:
     arms: tuple[ArmOutlook, ...]
     beliefs: tuple[EntityBelief, ...]
     search_points: np.ndarray
-    search_staleness: np.ndarray
+    spawn_staleness: Mapping[str, np.ndarray]
     spawn_regions: Mapping[str, np.ndarray]
+    container_places: Mapping[str, np.ndarray]
     eye_position: np.ndarray
     q: np.ndarray
     model: ObservationModel
     rng: np.random.Generator
     fov_y_deg: float = 50.0
     aspect: float = 320 / 240
+    object_radius: float = 0.0
+    """Radius (m) of the objects, for which spawn cells a view sees (``cells_in_view``)."""
+    container_radius: float = 0.0
+    """Radius (m) of the sphere that holds a container, for ``container_in_view``."""
     sensitivity: float | gv.SuccessModel = 0.01
     """The grasp sensitivity (m), or the ``SuccessModel`` of the arms."""
     n_observations: int = 20
@@ -108,18 +122,20 @@ class GazeProblem:
             "arms": tuple(self.arms),
             "beliefs": tuple(sorted(self.beliefs, key=lambda b: b.entity_id)),
             "search_points": np.asarray(self.search_points, dtype=float).reshape(-1, 3),
-            "search_staleness": np.asarray(self.search_staleness, dtype=float).reshape(-1),
+            "spawn_staleness": {side: np.asarray(v, dtype=float).reshape(-1) for side, v in
+                                self.spawn_staleness.items()},
             "eye_position": np.asarray(self.eye_position, dtype=float).reshape(3),
         }
         for name, value in normalised.items():
             object.__setattr__(self, name, value)
         if not self.arms:
             raise ValueError("need at least one arm")
-        if self.search_staleness.size != self.search_points.shape[0]:
-            raise ValueError("need one staleness per search point")
         missing = {a.side for a in self.arms} - set(self.spawn_regions)
         if missing:
             raise ValueError(f"no spawn region for arm side(s) {sorted(missing)}")
+        for side, cells in self.spawn_regions.items():
+            if self.spawn_staleness.get(side, np.empty(0)).shape != (len(cells),):
+                raise ValueError(f"need one staleness per spawn cell on the {side} side")
 
     @functools.cached_property
     def entity_ids(self) -> np.ndarray:
@@ -158,18 +174,47 @@ class GazeProblem:
         return self.entity_in_view[:, self.entity_ids == entity_id].any(axis=1)
 
     @functools.cached_property
+    def cells_in_view(self) -> dict[str, np.ndarray]:
+        """Side -> (S, K): which of that side's spawn cells each search point's view holds."""
+        return {side: in_field_of_view(self.eye_position, self.search_points,
+                                       np.asarray(cells, dtype=float).reshape(-1, 3), self.fov_y_deg, self.aspect,
+                                       self.object_radius)
+                for side, cells in self.spawn_regions.items()}
+
+    @functools.cached_property
     def coverage(self) -> dict[str, np.ndarray]:
         """Side -> (S,): whether each search point's view reaches that side's spawn region."""
-        sides = list(self.spawn_regions)
-        regions = [np.asarray(self.spawn_regions[side], dtype=float).reshape(-1, 3) for side in sides]
-        seen = in_field_of_view(self.eye_position, self.search_points, np.vstack(regions),
-                                self.fov_y_deg, self.aspect)
-        splits = np.cumsum([len(r) for r in regions])[:-1]
-        return {side: part.any(axis=1) for side, part in zip(sides, np.split(seen, splits, axis=1))}
+        return {side: seen.any(axis=1) for side, seen in self.cells_in_view.items()}
 
-    def p_new(self) -> np.ndarray:
-        """(S,): probability that a search point's view holds an entity new to memory."""
-        return gv.new_entity_probability(self.search_staleness, self.new_entity_rate)
+    @functools.cached_property
+    def search_staleness(self) -> dict[str, np.ndarray]:
+        """Side -> (S,): the objects expected unseen in each search point's
+        view, in units of the whole region (see the class docstring)."""
+        return {side: np.where(seen, self.spawn_staleness[side], 0.0).sum(axis=1) / max(seen.shape[1], 1)
+                for side, seen in self.cells_in_view.items()}
+
+    @functools.cached_property
+    def container_in_view(self) -> dict[str, np.ndarray]:
+        """Side -> (S,): whether each search point's view holds the container's
+        usual place whole (a sphere of ``container_radius`` about it)."""
+        return {side: in_field_of_view(self.eye_position, self.search_points, np.asarray(place, dtype=float),
+                                       self.fov_y_deg, self.aspect, self.container_radius)[:, 0]
+                for side, place in self.container_places.items()}
+
+    def search_inputs(self, arm: ArmOutlook) -> tuple[np.ndarray, np.ndarray]:
+        """(staleness (S,), covers (S,)) of ``arm``'s search (``gaze_values.search_value``):
+        for an arm holding an object its container, never seen but known to stand at its
+        usual place, so a view holding that place finds it for sure (staleness inf);
+        otherwise a new object in its side's spawn cells."""
+        if arm.state.hand_status == HandStatus.GRASPING:
+            covers = self.container_in_view.get(arm.side, np.zeros(self.search_points.shape[0], dtype=bool))
+            return np.full(covers.shape, np.inf), covers
+        return self.search_staleness[arm.side], self.coverage[arm.side]
+
+    def p_new(self) -> dict[str, np.ndarray]:
+        """Side -> (S,): probability that a search point's view holds an entity new to memory on that side."""
+        return {side: gv.new_entity_probability(staleness, self.new_entity_rate)
+                for side, staleness in self.search_staleness.items()}
 
 
 SEARCH_LOOP_START = 1_000_000_000
@@ -234,7 +279,7 @@ def _arm_gain(problem: GazeProblem, arm: ArmOutlook, imagine: Imagination) -> gv
         belief = problem.belief(arm.entity_id)
         current = gv.current_value(problem.q, arm, belief, problem.sensitivity)
         values = imagine(problem, arm, belief, current)
-    search = gv.search_value(problem.q, arm, problem.search_staleness, problem.coverage[arm.side],
+    search = gv.search_value(problem.q, arm, *problem.search_inputs(arm),
                              problem.new_entity_rate, problem.fixation_cycle_time, problem.discount)
     values[len(problem.beliefs):] += search
     return gv.ArmGain(arm.side, current, values)
@@ -264,7 +309,8 @@ def _gain_log(gains: tuple[gv.ArmGain, ...]) -> dict:
 
 
 def _stalest_search(problem: GazeProblem) -> int:
-    return len(problem.beliefs) + int(np.argmax(problem.search_staleness))
+    """The search point whose view holds the most objects expected unseen."""
+    return len(problem.beliefs) + int(np.argmax(sum(problem.search_staleness.values())))
 
 
 class _ValueStrategy:
@@ -381,7 +427,7 @@ def uncertainty_reductions(problem: GazeProblem) -> np.ndarray:
                                                problem.n_observations, problem.rng, problem.entity_in_view[:, k])
     p_new = problem.p_new()
     for side, region in problem.spawn_regions.items():
-        reductions[len(problem.beliefs):] += np.where(problem.coverage[side], p_new * spawn_spread(region), 0.0)
+        reductions[len(problem.beliefs):] += np.where(problem.coverage[side], p_new[side] * spawn_spread(region), 0.0)
     return reductions
 
 

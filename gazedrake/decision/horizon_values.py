@@ -207,6 +207,6 @@ def search_values(problem) -> np.ndarray:
     """(S,): the search value of each search point summed over the arms (``gaze_values.search_value``)."""
     total = np.zeros(problem.search_points.shape[0])
     for arm in problem.arms:
-        total += gv.search_value(problem.q, arm, problem.search_staleness, problem.coverage[arm.side],
+        total += gv.search_value(problem.q, arm, *problem.search_inputs(arm),
                                  problem.new_entity_rate, problem.fixation_cycle_time, problem.discount)
     return total

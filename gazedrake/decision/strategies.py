@@ -66,6 +66,12 @@ class ProblemSettings:
     spawn_regions: dict
     fov_y_deg: float
     aspect: float
+    object_radius: float
+    """Radius (m) of the objects: which spawn cells a view sees whole."""
+    container_places: dict
+    """Side -> the usual place (3,) of its container."""
+    container_radius: float
+    """Radius (m) of the sphere that holds a container."""
     sensitivity: object
     """The arms' ``qmdp.SuccessModel`` (or a bare sensitivity, m)."""
     n_observations: int
@@ -97,11 +103,12 @@ class ProblemStrategy:
             arms=tuple(inputs.arms.values()),
             beliefs=tuple(b for b in beliefs.entities if not b.held),
             search_points=s.search_points,
-            search_staleness=inputs.search_unseen_spawns,
-            spawn_regions=s.spawn_regions, eye_position=inputs.eye_position,
+            spawn_staleness=inputs.spawn_unseen,
+            spawn_regions=s.spawn_regions, container_places=s.container_places,
+            container_radius=s.container_radius, eye_position=inputs.eye_position,
             q=s.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
-            fov_y_deg=s.fov_y_deg, aspect=s.aspect,
+            fov_y_deg=s.fov_y_deg, aspect=s.aspect, object_radius=s.object_radius,
             sensitivity=s.sensitivity, n_observations=s.n_observations,
             fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
             decision_count=inputs.decision_count,

@@ -12,7 +12,7 @@ or wins. Three candidate mechanisms, each measured here:
   its decisions that fall back to the stalest search point, which points
   those are (``decision_shares``), and what each search point's view
   shows of the spawn regions and containers at each field of view, and
-  which search points the arbiter then counts as searched
+  which share of each region the arbiter then counts as searched
   (``search_point_coverage``, with the projection detector's geometry and
   the arbiter's pinhole test);
 - how well the observation model fits the sightings it weighs: the
@@ -38,7 +38,7 @@ from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.projection import project_entities
 from gazedrake.perception.triangulation import intrinsics_from_camera_config
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
-from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy
+from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy, spawn_cells
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 
 SEARCH_POINT_NAMES = ("table centre", "right spawn region", "right container", "left spawn region", "left container")
@@ -173,12 +173,14 @@ def search_point_coverage(scenario, search_points: np.ndarray, height: float) ->
     region where a lone object is seen whole (detected and clear of the
     image border, as the Triangulator uses it) by the projection
     detector's geometry, whether each container is seen whole, and the
-    search points a look there marks as searched (those inside its view by
-    the arbiter's pinhole test of the point alone)."""
+    share of each side's spawn cells a look there marks as searched (by the
+    arbiter's test: an object at the cell's centre wholly in view)."""
     camera = scenario.camera
     fov_y_deg = float(camera.focal.y)
     intrinsics = intrinsics_from_camera_config(camera)
     grids = {side: spawn_grid(scenario, side, height) for side in SIDES}
+    cells = {side: spawn_cells(scenario.workspace.spawn_x, scenario.workspace.spawn_y, side, height)
+             for side in SIDES}
     size = np.array(CONTAINER_SIZE)
     box_z = scenario.table.top_height + size[2] / 2
     containers = {side: np.array([*side_xy(scenario.workspace.container_xy, side), box_z]) for side in SIDES}
@@ -195,8 +197,9 @@ def search_point_coverage(scenario, search_points: np.ndarray, height: float) ->
                for side in SIDES}
         row.update({f"{side} container": whole(boxes=[(CONTAINER_ENTITY_IDS[side], containers[side], size)])
                     for side in SIDES})
-        marked = in_field_of_view(pose[:3, 3], np.asarray(point, float), search_points, fov_y_deg,
-                                  camera.width / camera.height)
-        row["marks searched"] = [n for n, seen in zip(SEARCH_POINT_NAMES, marked) if seen]
+        row.update({f"{side} cells marked": float(np.mean(in_field_of_view(
+            pose[:3, 3], np.asarray(point, float), cells[side], fov_y_deg, camera.width / camera.height,
+            OBJECT_RADIUS)))
+            for side in SIDES})
         out[name] = row
     return out

@@ -58,11 +58,15 @@ def in_field_of_view(
     points: np.ndarray,
     fov_y_deg: float,
     aspect: float,
+    radius: float = 0.0,
 ) -> np.ndarray:
     """Whether each point is inside the image when fixating ``fixation``.
 
     ``fixation`` (3,) gives a result (N,); ``fixation`` (C, 3) gives (C, N).
     ``points`` (N, 3) or (3,). Points on the image border count as in view.
+    With ``radius`` > 0, whether a sphere of that radius about each point
+    lies wholly inside the view (its centre at least ``radius`` from each
+    side plane of the view's pyramid): an object there is seen whole.
     """
     if not 0.0 < fov_y_deg < 180.0 or aspect <= 0.0:
         raise ValueError("need 0 < fov_y_deg < 180 and aspect > 0")
@@ -72,5 +76,9 @@ def in_field_of_view(
     directions = np.atleast_2d(np.asarray(points, dtype=float)) - eye
     x, y, z = np.einsum("cij,nj->icn", axes, directions)
     tan_y = np.tan(np.radians(fov_y_deg) / 2.0)
-    inside = (z > 0.0) & (np.abs(x) <= aspect * tan_y * z) & (np.abs(y) <= tan_y * z)
+    tan_x = aspect * tan_y
+    inside = (z > 0.0) & (np.abs(x) <= tan_x * z) & (np.abs(y) <= tan_y * z)
+    if radius > 0.0:
+        inside &= ((np.abs(x) <= tan_x * z - radius * np.hypot(1.0, tan_x))
+                   & (np.abs(y) <= tan_y * z - radius * np.hypot(1.0, tan_y)))
     return inside[0] if single else inside
