@@ -3,10 +3,12 @@ border, entities hidden by an arm or by a nearer entity, and agreement
 with the rendered label image in a trial."""
 
 import numpy as np
+import projection_reference
 import pytest
 from conftest import deterministic_scenario
 
 from gazedrake.control.arm_option_controller import HOME_POSTURE
+from gazedrake.perception import projection
 from gazedrake.perception.projection import ArmOccluder, project_entities
 from gazedrake.perception.triangulation import Intrinsics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
@@ -124,19 +126,17 @@ def _aimed_at(point):
 def _brute_force_hidden(u, v, depth, pose, arms, nearer_spheres=()):
     """Every pixel's ray against every link, palm and nearer sphere,
     nothing culled."""
-    from gazedrake.perception import projection
-
     origin = pose[:3, 3]
     rays = projection._rays(u, v, pose, INTRINSICS)
     hidden = np.zeros(len(u), bool)
     for arm, q_arm in arms:
         segments, palm = arm.geometry(q_arm)
         for a, b in segments:
-            distance, s = projection._ray_capsule_distance(
+            distance, s = projection_reference._ray_capsule_distance(
                 origin, rays, np.tile(a, (len(u), 1)),
                 np.tile(b, (len(u), 1)), np.full(len(u), depth))
             hidden |= (distance <= arm.radius) & (s < depth)
-        entry = projection._ray_box_hit(origin, rays, palm[None],
+        entry = projection_reference._ray_box_hit(origin, rays, palm[None],
                                         arm.half_palm[None])[:, 0]
         hidden |= entry < depth
     for centre, radius in nearer_spheres:
@@ -148,8 +148,6 @@ def _brute_force_hidden(u, v, depth, pose, arms, nearer_spheres=()):
 
 
 def test_culled_arm_tests_hide_the_same_pixels_as_testing_every_ray():
-    from gazedrake.perception import projection
-
     rng = np.random.default_rng(5)
     arms = [(ArmOccluder(side, LINK_RADIUS["arm"], PALM_SIZE,
                          (-PALM_SIZE[0] / 4, 0.0, 0.0)), HOME_POSTURE)

@@ -32,8 +32,8 @@ centre).
 import dataclasses as dc
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
+from gazedrake.perception import projection_kernels as kernels
 from gazedrake.perception.detection import Detection
 from gazedrake.robot import icub_kinematics as ik
 
@@ -105,10 +105,37 @@ def _box_pixels(centre, size, camera_pose_world, intrinsics, width,
     u, v = _pixel_box(uv.min(axis=0), uv.max(axis=0), width, height)
     if len(u) == 0:
         return u, v
-    equations = ConvexHull(uv).equations
+    equations = _hull_equations(uv)
     inside = np.all(equations[:, 0, None] * u + equations[:, 1, None] * v
                     + equations[:, 2, None] <= 1e-9, axis=0)
     return u[inside], v[inside]
+
+
+def _cross(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def _hull_equations(points) -> np.ndarray:
+    """(E, 3) edges (n_u, n_v, offset) of the convex hull of a few 2-D
+    points, n the outward unit normal: a point x is inside where
+    n . x + offset <= 0 (the form of ``scipy.spatial.ConvexHull``'s
+    ``equations``). Andrew's monotone chain: for the eight corners of a box
+    a few Python steps, against a Qhull call's hundreds of microseconds."""
+    ordered = sorted(set(map(tuple, np.asarray(points, float).tolist())))
+    lower, upper = [], []
+    for point in ordered:
+        while len(lower) >= 2 and _cross(lower[-2], lower[-1], point) <= 0:
+            lower.pop()
+        lower.append(point)
+    for point in reversed(ordered):
+        while len(upper) >= 2 and _cross(upper[-2], upper[-1], point) <= 0:
+            upper.pop()
+        upper.append(point)
+    corners = np.array(lower[:-1] + upper[:-1])      # counter-clockwise
+    edges = np.roll(corners, -1, axis=0) - corners
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.column_stack([normals, -np.einsum("ij,ij->i", normals, corners)])
 
 
 def _rays(u, v, camera_pose_world, intrinsics):
@@ -118,38 +145,6 @@ def _rays(u, v, camera_pose_world, intrinsics):
                       np.ones_like(u)], axis=1)
     rays = local @ np.asarray(camera_pose_world)[:3, :3].T
     return rays / np.linalg.norm(rays, axis=1, keepdims=True)
-
-
-def _ray_capsule_distance(origin, rays, a, b, max_range):
-    """Smallest distance between each ray (from ``origin``, up to its
-    ``max_range``) and the segment a-b of the same row ((N, 3) rays and
-    ends), with the ray parameter there."""
-    d = b - a
-    w = origin - a
-    dd, rd = np.einsum("ij,ij->i", d, d), np.einsum("ij,ij->i", rays, d)
-    wd, wr = np.einsum("ij,ij->i", w, d), np.einsum("ij,ij->i", rays, w)
-    # closest points of origin + s r (s in [0, R]) and a + t d (t in [0, 1])
-    denom = np.maximum(dd - rd**2, 1e-12)
-    s = np.clip((rd * wd - dd * wr) / denom, 0.0, max_range)
-    t = np.clip((wd + s * rd) / np.maximum(dd, 1e-12), 0.0, 1.0)
-    s = np.clip(t * rd - wr, 0.0, max_range)
-    closest = w + s[:, None] * rays - t[:, None] * d  # origin + s r - (a + t d)
-    return np.sqrt(np.einsum("ij,ij->i", closest, closest)), s
-
-
-def _ray_box_hit(origin, rays, poses, half_sizes):
-    """Entry distance of each ray (P) into each oriented box (K poses
-    4x4, the boxes centred on them), +inf where it misses; (P, K)."""
-    rotations = poses[:, :3, :3]
-    local_origin = np.einsum("kj,kji->ki", origin - poses[:, :3, 3],
-                             rotations)
-    local_rays = np.einsum("pj,kji->pki", rays, rotations)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t1 = (-half_sizes - local_origin) / local_rays
-        t2 = (half_sizes - local_origin) / local_rays
-    near = np.nanmax(np.minimum(t1, t2), axis=2)
-    far = np.nanmin(np.maximum(t1, t2), axis=2)
-    return np.where((far >= near) & (far > 0), np.maximum(near, 0), np.inf)
 
 
 def _corner_boxes(corners_world, camera_pose_world, intrinsics):
@@ -243,27 +238,18 @@ class ArmParts:
         """Which pixels (u, v) of entities at ``depth`` (per pixel) a part
         hides: a ray meets it nearer than the entity. A pixel outside a
         part's pixel box, or nearer than the part can be, is not tested
-        against it; a pixel no part can hide casts no ray."""
-        links = _candidates(u, v, depth, self.link_boxes, self.link_nearest)
-        palms = _candidates(u, v, depth, self.palm_boxes, self.palm_nearest)
+        against it; a pixel no part can hide casts no ray (the loops are
+        ``projection_kernels``)."""
         hidden = np.zeros(len(u), bool)
-        rows = np.flatnonzero(links.any(axis=1) | palms.any(axis=1))
+        rows = np.flatnonzero(kernels.may_be_hidden(u, v, depth, self.link_boxes, self.link_nearest,
+                                                    self.palm_boxes, self.palm_nearest))
         if len(rows) == 0:
             return hidden
-        origin = np.asarray(camera_pose_world)[:3, 3]
+        origin = np.asarray(camera_pose_world, float)[:3, 3]
         rays = _rays(u[rows], v[rows], camera_pose_world, intrinsics)
-        reach = depth[rows]
-        pixel, link = np.nonzero(links[rows])
-        distance, s = _ray_capsule_distance(
-            origin, rays[pixel], self.starts[link], self.ends[link],
-            reach[pixel])
-        hit = (distance <= self.radii[link]) & (s < reach[pixel])
-        hidden[rows[pixel[hit]]] = True
-        near_palm = np.flatnonzero(palms[rows].any(axis=1))
-        entry = _ray_box_hit(origin, rays[near_palm], self.palm_poses,
-                             self.palm_half_sizes)
-        hidden[rows[near_palm]] |= (palms[rows[near_palm]] & (
-            entry < reach[near_palm, None])).any(axis=1)
+        hidden[rows] = kernels.rays_hit_parts(
+            origin, rays, u[rows], v[rows], depth[rows], self.starts, self.ends, self.radii, self.link_boxes,
+            self.link_nearest, self.palm_poses, self.palm_half_sizes, self.palm_boxes, self.palm_nearest)
         return hidden
 
 
@@ -292,14 +278,6 @@ class _FrustumTest:
         local = (points_world - self._origin) @ self._rotation
         beyond = local @ self._normals.T > radius
         return np.any(np.all(beyond, axis=1), axis=1)
-
-
-def _candidates(u, v, depth, boxes, nearest) -> np.ndarray:
-    """(P, C): pixel p lies in part c's pixel box and beyond its nearest
-    point."""
-    return ((u[:, None] >= boxes[:, 0]) & (v[:, None] >= boxes[:, 1])
-            & (u[:, None] <= boxes[:, 2]) & (v[:, None] <= boxes[:, 3])
-            & (depth[:, None] > nearest))
 
 
 class ArmOccluder:
