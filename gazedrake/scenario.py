@@ -317,6 +317,12 @@ TABLE_HEIGHT_RANGE = (-0.05, 0.03)
 is reached palm-down by IK (``tests/test_arm_ik.py``'s goals; checked at
 -0.1, -0.05, -0.03, 0.03, 0.05: reached from -0.05 to 0.03 only)."""
 
+GRASP_SENSITIVITY_RANGE = (0.0005, 0.04)
+"""``task.grasp_sensitivity`` (m): from half a millimetre (a sixth of the
+arm's 3 mm reach error; the paper runs 1 and 2 cm, the map 0.5 cm) to the
+objects' 4 cm diameter (a magnet that held farther would hold the air
+beside an object)."""
+
 MAX_TRIAL_SECONDS = 86400.0
 """The longest trial accepted: one simulated day."""
 
@@ -367,7 +373,8 @@ def _check_range(name, values):
 
 def _check_task(scenario):
     task = scenario.task
-    _check_positive("task.grasp_sensitivity", task.grasp_sensitivity)
+    _check_between("task.grasp_sensitivity", task.grasp_sensitivity,
+                   *GRASP_SENSITIVITY_RANGE, " m")
     shortest = min(scenario.arms.option_mean_durations)
     if not (np.isfinite(task.spawn_period) and task.spawn_period >= shortest):
         raise ScenarioError(
@@ -643,6 +650,9 @@ def LoadScenario(*, filename=None, data=None, check_files=True) -> Scenario:
     sources = [(str(filename), _read_scenario_file(filename))] \
         if filename else []
     sources += [("override", data)] if data else []
+    if data and len(data) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"override is larger than "
+                            f"{MAX_SCENARIO_BYTES >> 20} MB")
     for label, text in sources:
         raw = _parse_yaml(text, label)
         _check_fields(raw, Scenario, "")
@@ -655,11 +665,25 @@ def LoadScenario(*, filename=None, data=None, check_files=True) -> Scenario:
     return ValidateScenario(scenario, check_files=check_files)
 
 
+MAX_SCENARIO_BYTES = 1 << 20
+"""A scenario file or ``--set`` text of at most 1 MB: the full scenario
+written out is about 3 kB."""
+
+
 def _read_scenario_file(filename) -> str:
+    """The text of a scenario file; one-line errors for a folder, a FIFO or
+    device (which would block or never end), a file too large, unreadable
+    or not UTF-8 text."""
     path = Path(filename)
     if path.is_dir():
         raise ScenarioError(f"scenario {path} is a directory, not a file")
+    if path.exists() and not path.is_file():
+        raise ScenarioError(f"scenario {path} is not a regular file (a FIFO "
+                            "or a device)")
     try:
+        if path.stat().st_size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"scenario {path} is larger than "
+                                f"{MAX_SCENARIO_BYTES >> 20} MB")
         raw = path.read_bytes()
     except FileNotFoundError as error:
         raise ScenarioError(f"no scenario file {path}") from error

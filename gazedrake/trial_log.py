@@ -28,6 +28,7 @@ from pydrake.systems.framework import LeafSystem
 from gazedrake.event_clock import DeclareEventUpdate, NeverDue
 from gazedrake.immutable import Immutable
 from gazedrake.log_records import LogRecord, LogRecords, plain
+from gazedrake.output_files import whole_file
 
 ID_LEGEND = ("entity ids: 0 right container, 1 left container, 2 + k the "
              "object in pool slot k (fields entity, target, seen, "
@@ -78,16 +79,19 @@ class TrialLog:
 
     def write(self, path: Path, *, summary: dict, scenario: str = ""):
         """Writes the log as JSON lines: a header (the scenario and the id
-        legend), the events, and the summary."""
+        legend), the events, and the summary; whole or not at all
+        (``output_files.whole_file``: a full disk leaves no partial log)."""
         self._file.flush()
         self._file.seek(0)
-        with open(path, "w", encoding="utf-8") as out:
-            out.write(json.dumps({"event": "header", "ids": ID_LEGEND,
-                                  "scenario": scenario}) + "\n")
-            shutil.copyfileobj(self._file, out)
-            out.write(json.dumps({"event": "summary", **plain(summary)})
-                      + "\n")
-        self._file.seek(0, 2)
+        try:
+            with whole_file(path, "w", encoding="utf-8") as out:
+                out.write(json.dumps({"event": "header", "ids": ID_LEGEND,
+                                      "scenario": scenario}) + "\n")
+                shutil.copyfileobj(self._file, out)
+                out.write(json.dumps({"event": "summary", **plain(summary)})
+                          + "\n")
+        finally:
+            self._file.seek(0, 2)
 
 
 

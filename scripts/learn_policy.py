@@ -3,25 +3,49 @@
 Prints the greedy option per state, checks the learnt Q against value
 iteration on the same model, and writes the Q-table (with its config and
 seed) to an ``.npz`` file that the execution phase loads.
+
+Exit codes: 0 done; 2 a bad argument (one line); 3 an internal error (a
+bug: a traceback, then one line); 4 the output could not be written (one
+line, no half-written file left); 130 stopped by Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import time
 from pathlib import Path
 
+from gazedrake.command_line import OneLineParser, bounded, output_path, run_main
 from gazedrake.decision.smdp import SmdpConfig, greedy_policy, learn_q, max_relative_difference, save_q, value_iteration
+from gazedrake.output_files import save_whole
 from gazedrake.task_model import ALL_STATES
 
+EPISODES_RANGE = (1_000, 10_000_000)
+"""Q-learning episodes: below 1,000 the learnt Q is still far from value
+iteration's (max relative difference 0.26 at 1,000, 0.64 at 300, 1.0 at
+100; 2e-10 at the default 20,000, seed 0); 10 million take about ten
+minutes (60 us an episode)."""
 
-def parse_args() -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=0, help="RNG seed for Q-learning")
-    parser.add_argument("--output", type=Path, default=Path("models/arm_policy.npz"))
-    parser.add_argument("--episodes", type=int, default=SmdpConfig().episodes)
-    return parser.parse_args()
+
+def parse_args(argv=None) -> argparse.Namespace:
+    parser = OneLineParser(prog="learn_policy.py", description=__doc__.splitlines()[0],
+                           epilog=__doc__.split("\n\n")[-1].strip())
+    parser.add_argument("--seed", type=bounded(int, 0, 2**63 - 1), default=0, help="RNG seed for Q-learning")
+    parser.add_argument("--output", type=output_path, default=Path("models/arm_policy.npz"),
+                        help="the .npz to write (default models/arm_policy.npz)")
+    parser.add_argument("--episodes", type=bounded(int, *EPISODES_RANGE), default=SmdpConfig().episodes,
+                        help=f"Q-learning episodes (default {SmdpConfig().episodes:,}; "
+                        f"{EPISODES_RANGE[0]:,} to {EPISODES_RANGE[1]:,})")
+    args = parser.parse_args(argv)
+    if args.output.suffix != ".npz" or args.output.is_dir():
+        parser.error(f"--output {args.output}: must be a file name ending in .npz")
+    try:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        parser.error(f"--output {args.output}: its folder cannot be created: {error.strerror}")
+    return args
 
 
 def print_policy(q) -> None:
@@ -34,8 +58,8 @@ def print_policy(q) -> None:
               f"{state.table_status.name:<18}{option:<18} Q={q[state.index].max():+.4f}")
 
 
-def main() -> None:
-    args = parse_args()
+def _main(argv) -> int:
+    args = parse_args(argv)
     config = dataclasses.replace(SmdpConfig(), episodes=args.episodes)
     start = time.perf_counter()
     q = learn_q(config, args.seed)
@@ -44,8 +68,16 @@ def main() -> None:
     print_policy(q)
     diff = max_relative_difference(q, value_iteration(config))
     print(f"max relative |Q - Q_VI| over non-terminal pairs: {diff:.3e}")
-    print(f"saved {save_q(args.output, q, config, args.seed)}")
+    save_whole(args.output, lambda path: save_q(path, q, config, args.seed))
+    print(f"saved {args.output}")
+    return 0
+
+
+def main(argv=None) -> int:
+    """The command line; every way it ends has its exit code (see the module
+    docstring)."""
+    return run_main(_main, argv, "learn_policy.py")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -9,7 +9,7 @@ Usage:
         [--strategies NAME ...] [--values V ...] [--decision-times MODE ...]
         [--fovs DEG ...] [--noises F ...] [--detector NAME]
         [--learn-models] [--scenario FILE] [--set YAML] [--retry-failed]
-        [--no-logs] [--report-only]
+        [--no-logs] [--report-only] [--more-workers-than-cores]
 
 The studies of the paper's results (issue 9), each one command whose small
 result files (summary.md, figures, per-trial CSV) go to --results (default
@@ -46,11 +46,17 @@ Other studies (their files stay in the output folder):
 
 Trials run in --workers local processes, or as tasks of a Dask scheduler
 (--scheduler tcp://HOST:PORT), or of a Dask cluster of --workers processes
-started on this machine (--scheduler local).
+started on this machine (--scheduler local). No more processes start than
+there are trials left to run; more than this machine's cores needs
+--more-workers-than-cores. A flag the chosen study does not use is refused.
+One study at a time writes an output folder: a second one started there
+while the first runs is refused (exit code 2).
 
 Writes into the output folder (default out/experiments/<study>):
 results.csv (one row per trial, appended as trials finish; re-running the
-same command resumes), summary.md (per-condition table, Welch and paired
+same command resumes; a results.csv that is not one, such as another
+file's or a folder, is moved aside to results.csv.unreadable and the study
+starts clean), summary.md (per-condition table, Welch and paired
 tests of reward against every other condition, each p beside its
 Holm-corrected p over the study's family), a figure (paper: objects
 placed per strategy grouped by sensitivity, as Fig. 5; sweeps: objects
@@ -59,12 +65,15 @@ JSON) and base_scenario.yaml. Prints the Markdown table at the end.
 --report-only (fig5, map) rewrites the result files from the results.csv
 in --results without running a trial.
 
-Exit codes: 0 done; 1 every trial of a study failed; 2 bad arguments or
-scenario; 130 stopped by Ctrl-C or SIGTERM (finished trials are kept: run
-the same command again to resume).
+Exit codes: 0 done; 1 every trial of a study failed; 2 a bad argument or
+scenario value (one line); 3 an internal error (a bug: a traceback, then one
+line); 4 an output could not be written (a full disk: one line, no
+half-written file left); 130 stopped by Ctrl-C or SIGTERM (finished trials
+are kept: run the same command again to resume).
 """
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -72,14 +81,27 @@ import time
 from pathlib import Path
 
 from gazedrake import experiment as ex
+from gazedrake.command_line import (
+    EXIT_ALL_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_USAGE,
+    OneLineParser,
+    bounded,
+    output_path,
+    run_main,
+)
 from gazedrake.decision.strategies import STRATEGY_NAMES
 from gazedrake.experiment import specs as study_specs
 from gazedrake.experiment import studies
 from gazedrake.experiment.figures import plot_paper, plot_sweep
+from gazedrake.experiment.results_file import UnreadableResults
 from gazedrake.experiment.specs import DECISION_TIME_MODES
 from gazedrake.experiment.statistics import family_tests
+from gazedrake.output_files import FolderLock, FolderLocked, write_whole
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
+    GRASP_SENSITIVITY_RANGE,
+    MAX_TRIAL_SECONDS,
     REPOSITORY_ROOT,
     LoadScenario,
     RepositoryPath,
@@ -98,35 +120,47 @@ DEFAULT_TRIALS = {"map": 10}
 SWEEP_FACTORS = {"noise": "observation noise scale",
                  "fov": "vertical field of view (degrees)",
                  "decision_time": "decision time (s per decision)"}
-EXIT_ALL_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+MAX_TRIALS = 10_000
+"""Trials per condition: the paper runs 15; 10,000 x 300 s is a week of a
+2-core machine per condition."""
 
-
-class _OneLineParser(argparse.ArgumentParser):
-    """Reports a bad argument in one line (exit code 2)."""
-
-    def error(self, message):
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+STUDY_FLAGS = {
+    "extra_strategies": ("paper", "all"),
+    "no_oracle": ("paper", "fig5", "hand_eye", "all"),
+    "values": ("noise", "fov", "decision_time", "all"),
+    "decision_times": ("fig5", "hand_eye"),
+    "fovs": ("map",), "noises": ("map",), "detector": ("map",),
+    "results": RESULT_STUDIES,
+    "report_only": ("fig5", "map"),
+}
+"""The flags only some studies use, and those studies; any other study
+refuses them (a flag ignored without a word would mislead)."""
 
 
 def _parser():
-    parser = _OneLineParser(
+    parser = OneLineParser(
         prog="run_experiment.py", description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--study", required=True,
                         choices=RESULT_STUDIES + STUDIES + ("all",))
-    parser.add_argument("--trials", type=int,
+    parser.add_argument("--trials", type=bounded(int, 1, MAX_TRIALS),
                         help="trials per condition (default 15, as the "
-                        "paper; map 10)")
+                        f"paper; map 10; at most {MAX_TRIALS:,})")
     parser.add_argument("--duration", type=float, default=300.0,
-                        help="simulated seconds per trial (default 300)")
+                        help="simulated seconds per trial (default 300; at "
+                        f"most {MAX_TRIAL_SECONDS:g})")
     parser.add_argument("--workers", type=int, default=os.cpu_count(),
                         help="worker processes (default: all cores; with "
-                        "--scheduler local, the cluster's workers)")
+                        "--scheduler local, the cluster's workers); never "
+                        "more than the trials left to run")
+    parser.add_argument("--more-workers-than-cores", action="store_true",
+                        help="allow --workers beyond this machine's "
+                        f"{os.cpu_count()} cores")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run the trials on the Dask scheduler at "
                         "ADDRESS (e.g. tcp://10.0.0.1:8786), or 'local' "
                         "for a Dask cluster of --workers processes here")
-    parser.add_argument("--output", type=Path,
+    parser.add_argument("--output", type=output_path,
                         help="output folder (default out/experiments/"
                         "<study>)")
     parser.add_argument("--seed", type=int, default=0,
@@ -142,9 +176,11 @@ def _parser():
                         metavar="NAME",
                         help="strategies of a sweep or map (default reward "
                         "random round_robin), or a subset of fig5's")
-    parser.add_argument("--sensitivities", nargs="+", type=float,
+    parser.add_argument("--sensitivities", nargs="+",
+                        type=bounded(float, *GRASP_SENSITIVITY_RANGE),
                         metavar="M", help="grasp sensitivities in m "
-                        "(default: 0.01 0.02 for paper, 0.01 for sweeps)")
+                        "(default: 0.01 0.02 for paper, 0.01 for sweeps; "
+                        "the range of task.grasp_sensitivity)")
     parser.add_argument("--values", nargs="+", metavar="V",
                         help="levels of a sweep (default: noise "
                         f"{' '.join(map(str, ex.DEFAULT_NOISE_VALUES))}; "
@@ -163,13 +199,12 @@ def _parser():
                         + " ".join(map(str, study_specs.DEFAULT_MAP_NOISES))
                         + ")")
     parser.add_argument("--detector", choices=("projection", "rendered"),
-                        default="projection",
                         help="map: the detector (default projection)")
     parser.add_argument("--learn-models", action="store_true",
                         help="learn the observation models the study's "
                         "cells lack (each learnt at its cell's detector, "
                         "field of view and noise), then exit")
-    parser.add_argument("--results", type=Path,
+    parser.add_argument("--results", type=output_path,
                         help="fig5/map/hand_eye: folder of the small result "
                         "files (default results/<study>)")
     parser.add_argument("--scenario", type=Path,
@@ -199,26 +234,20 @@ def _arguments(argv):
         args.trials = DEFAULT_TRIALS.get(args.study, 15)
     if args.trials < 1:
         parser.error(f"--trials must be at least 1, got {args.trials}")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        parser.error("--duration must be a positive number of seconds, "
-                     f"got {args.duration}")
-    if args.workers is None or args.workers < 1:
-        parser.error(f"--workers must be at least 1, got {args.workers}")
+    if not (math.isfinite(args.duration)
+            and 0 < args.duration <= MAX_TRIAL_SECONDS):
+        parser.error("--duration must be a positive number of seconds, at "
+                     f"most {MAX_TRIAL_SECONDS:g}, got {args.duration}")
+    _check_workers(parser, args)
     if args.seed < 0:
         parser.error(f"--seed must be non-negative, got {args.seed}")
-    for value in args.sensitivities or ():
-        if not (math.isfinite(value) and value > 0):
-            parser.error(f"--sensitivities must be positive metres, got "
-                         f"{value}")
+    _refuse_unused_flags(parser, args)
     for name in ("fovs", "noises"):
         for value in getattr(args, name) or ():
             if not (math.isfinite(value) and value >= 0
                     and (value > 0 or name == "noises")):
                 parser.error(f"--{name} must be positive numbers, got "
                              f"{value}")
-    if args.report_only and args.study not in ("fig5", "map"):
-        parser.error("--report-only: only the fig5 and map studies (the "
-                     "hand_eye study reads the trial logs)")
     if args.study == "hand_eye" and args.no_logs:
         parser.error("--no-logs: the hand_eye study reads the trial logs")
     args.levels = {}
@@ -229,6 +258,29 @@ def _arguments(argv):
         except ValueError as error:
             parser.error(f"--values for the {study} study: {error}")
     return args
+
+
+def _check_workers(parser, args):
+    """At least one worker; more than the cores only when asked for."""
+    if args.workers is None or args.workers < 1:
+        parser.error(f"--workers must be at least 1, got {args.workers}")
+    cores = os.cpu_count() or 1
+    if args.workers > cores and not args.more_workers_than_cores and (
+            args.scheduler in (None, "local")):
+        parser.error(f"--workers {args.workers} is more than this "
+                     f"machine's {cores} cores; add "
+                     "--more-workers-than-cores if that is meant")
+
+
+def _refuse_unused_flags(parser, args):
+    """One line for the first flag given that the study does not use."""
+    defaults = _parser()
+    for name, studies_using in STUDY_FLAGS.items():
+        given = getattr(args, name) != defaults.get_default(name)
+        if given and args.study not in studies_using:
+            flag = "--" + name.replace("_", "-")
+            parser.error(f"{flag}: the {args.study} study does not use it "
+                         f"(only {', '.join(studies_using)})")
 
 
 def _levels(study, values):
@@ -269,7 +321,7 @@ def _result_specs(study, args, base_yaml):
             trials=args.trials, base_seed=args.seed,
             duration=args.duration)
         return grid.map(_map_fovs(args, base_yaml), _map_noises(args),
-                        args.detector)
+                        args.detector or "projection")
     grid = ex.ConditionGrid(
         sensitivities=tuple(args.sensitivities or ex.PAPER_SENSITIVITIES),
         trials=args.trials, base_seed=args.seed, duration=args.duration)
@@ -334,7 +386,7 @@ def _specs(study, args, base_yaml=""):
 
 def run_study(study, args, base_yaml, output: Path):
     """Runs one study into ``output``; returns its report and rows."""
-    (output / "base_scenario.yaml").write_text(base_yaml)
+    write_whole(output / "base_scenario.yaml", base_yaml)
     specs = _specs(study, args, base_yaml)
     where = (f"{args.workers} workers" if args.scheduler is None else
              f"a Dask cluster of {args.workers} workers"
@@ -342,6 +394,8 @@ def run_study(study, args, base_yaml, output: Path):
     print(f"{study}: {len(specs)} trials of {args.duration:g} s on "
           f"{where} -> {output}", flush=True)
     start = time.perf_counter()
+    where = where.replace(f"{args.workers} workers",
+                          f"{min(args.workers, len(specs))} workers")
     rows = ex.run_trials(specs, base_yaml, workers=args.workers,
                          progress=not args.no_progress,
                          csv_path=output / "results.csv",
@@ -359,7 +413,7 @@ def run_study(study, args, base_yaml, output: Path):
                "in results.csv were not run again).\n")
     summary_name = "summary_hand_eye.md" if study == "hand_eye" \
         else "summary.md"   # hand_eye shares the fig5 output folder
-    (output / summary_name).write_text(report)
+    write_whole(output / summary_name, report)
     if study in RESULT_STUDIES:
         _write_results(study, args, rows, output, trials)
     elif any(e["n"] for e in stats):
@@ -399,7 +453,10 @@ def report_only(args) -> int:
     """Rewrites a fig5 or map study's result files from its results.csv,
     running nothing."""
     path = (args.results or Path("results") / args.study) / "results.csv"
-    rows = ex.read_rows(path)
+    try:
+        rows = ex.read_rows(path)
+    except UnreadableResults as error:
+        return _fail(f"--report-only: {path} {error}")
     if not rows:
         return _fail(f"--report-only: no trials in {path}")
     args.duration = max(r["duration"] for r in rows)
@@ -430,8 +487,15 @@ def _fail(message) -> int:
     return EXIT_USAGE
 
 
-def main(argv=None):
-    args = _arguments(sys.argv[1:] if argv is None else argv)
+def main(argv=None) -> int:
+    """The command line; every way it ends has its exit code (see the module
+    docstring)."""
+    return run_main(_main, sys.argv[1:] if argv is None else argv,
+                    "run_experiment.py")
+
+
+def _main(argv) -> int:
+    args = _arguments(argv)
     if args.report_only:
         return report_only(args)
     try:
@@ -459,6 +523,19 @@ def main(argv=None):
             output.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             return _fail(f"--output {output}: {error.strerror or error}")
+    with contextlib.ExitStack() as locks:
+        try:
+            for output in dict.fromkeys(outputs.values()):
+                locks.enter_context(FolderLock(output))
+        except FolderLocked as error:
+            return _fail(f"--output {error}: another study is writing "
+                         "there; wait for it to end or choose another "
+                         "--output")
+        return _run_studies(args, base_yaml, outputs)
+
+
+def _run_studies(args, base_yaml, outputs) -> int:
+    """Runs each study into its folder; prints the reports."""
     reports, all_failed = [], []
     try:
         for study, output in outputs.items():

@@ -11,16 +11,22 @@ event, one JSON object a line, between a header with the scenario and a
 closing summary) and diagram.svg (the block diagram). Prints a short
 summary. Every bad argument or scenario value ends in one line naming it
 and exit code 2, before anything is simulated.
+
+Exit codes: 0 done; 2 a bad argument or scenario value (one line); 3 an
+internal error (a bug: a traceback, then one line); 4 an output could not
+be written (a full disk: one line, no half-written file left); 130 stopped
+by Ctrl-C.
 """
 
-import argparse
 import logging
 import math
 import sys
 import time
 from pathlib import Path
 
+from gazedrake.command_line import EXIT_USAGE, OneLineParser, output_path, run_main
 from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.output_files import write_whole
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     MAX_TRIAL_SECONDS,
@@ -32,16 +38,10 @@ from gazedrake.scenario import (
 from gazedrake.task_model import SIDES
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line (no usage block), exit code 2."""
-
-    def error(self, message):
-        print(f"error: {message}", file=sys.stderr)
-        sys.exit(2)
-
-
 def _arguments(argv):
-    parser = _Parser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="simulate.py",
+                           description=__doc__.splitlines()[0],
+                           epilog=__doc__.split("\n\n")[-1].strip())
     parser.add_argument("--scenario", type=Path,
                         default=DEFAULT_SCENARIO_FILE,
                         help="scenario YAML (default: the paper's set-up)")
@@ -52,7 +52,7 @@ def _arguments(argv):
     parser.add_argument("--strategy", choices=STRATEGY_NAMES,
                         help="gaze strategy (default: the scenario's, "
                         "reward)")
-    parser.add_argument("--output", type=Path, default=Path("out/trial"),
+    parser.add_argument("--output", type=output_path, default=Path("out/trial"),
                         help="output folder (default: out/trial)")
     parser.add_argument("--set", dest="overrides", default=None,
                         help="YAML applied on top of the scenario, e.g. "
@@ -179,8 +179,8 @@ def _run(args, scenario):
     print(f"wrote {log_path}")
     if meshcat is not None and not args.no_replay:
         from gazedrake.replay import CompactReplayHtml
-        (args.output / "replay.html").write_text(
-            CompactReplayHtml(meshcat.StaticHtml()))
+        write_whole(args.output / "replay.html",
+                    CompactReplayHtml(meshcat.StaticHtml()))
         print(f"wrote {args.output / 'replay.html'}")
     if WriteDiagramSvg(result.station, args.output / "diagram.svg"):
         print(f"wrote {args.output / 'diagram.svg'}")
@@ -190,7 +190,13 @@ def _run(args, scenario):
         input("Meshcat is live; press Enter to quit.")
 
 
-def main(argv=None):
+def main(argv=None) -> int:
+    """The command line; every way it ends has its exit code (see the module
+    docstring)."""
+    return run_main(_main, argv, "simulate.py")
+
+
+def _main(argv) -> int:
     args = _arguments(argv)
     try:
         scenario = _scenario(args)
@@ -198,7 +204,7 @@ def main(argv=None):
         _check_output(args.output)
     except ScenarioError as error:
         print(f"error: {error}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     if args.check:
         print("scenario and arguments are valid")
         return 0

@@ -18,12 +18,14 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
 
-from gazedrake.experiment.results_file import ResultsFile, drop_failed, read_rows
+from gazedrake.experiment.results_file import ResultsFile, drop_failed, read_rows, set_aside_unreadable
 from gazedrake.experiment.worker import THREAD_VARIABLES, TrialOutcome, serve, spec_row
+from gazedrake.output_files import write_whole
 
 POLL_PERIOD = 0.2
 """How long (s) the runner waits for results before it checks for a stop
@@ -40,17 +42,19 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
     """Runs ``specs`` and returns one row per spec, in their order.
 
     With ``csv_path``, rows are appended as trials finish, and the specs
-    already in the file (same spec and base scenario) are not run again;
-    ``retry_failed`` first removes the file's error rows so that those
-    specs run again. A trial that raises gives an error row; a worker that
-    dies is replaced and its trial run once more, then recorded as an
-    error. ``log_dir``, if given, receives each trial's event log as
+    already in the file (same spec and base scenario) are not run again; a
+    file that is no results CSV is set aside under a new name, with a
+    one-line note on stderr, and the study starts clean; ``retry_failed``
+    first removes the file's error rows so that those specs run again. A
+    trial that raises gives an error row; a worker that dies is replaced
+    and its trial run once more, then recorded as an error. ``log_dir``, if given, receives each trial's event log as
     ``<spec_id>.json.gz``.
 
     ``scheduler`` None runs ``workers`` local worker processes, each
     replaced after ``tasks_per_worker`` trials (Python systems leak a
     little); "local" starts a Dask ``LocalCluster`` of ``workers``
-    processes; anything else is a Dask scheduler's address.
+    processes; anything else is a Dask scheduler's address. No more
+    local processes start than there are trials left to run.
     """
     from tqdm import tqdm
 
@@ -58,6 +62,9 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
     keys = [spec.key(base_scenario_yaml) for spec in specs]
     results, sink = {}, None
     if csv_path is not None:
+        note = set_aside_unreadable(csv_path)
+        if note:
+            print(note, file=sys.stderr, flush=True)
         if retry_failed and Path(csv_path).exists():
             drop_failed(csv_path)
         results = {row["spec_id"]: row for row in read_rows(csv_path)}
@@ -80,6 +87,7 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
 
     try:
         if todo:
+            workers = min(workers, len(todo))
             backend = (LocalPool(workers, tasks_per_worker)
                        if scheduler is None
                        else DaskBackend(scheduler, workers))
@@ -127,9 +135,7 @@ def _stop_requests():
 def _write_log(folder: Path, key: str, data: bytes) -> None:
     """Writes a log whole or not at all (temporary file, then rename)."""
     folder.mkdir(parents=True, exist_ok=True)
-    temporary = folder / f".{key}.json.gz.part"
-    temporary.write_bytes(data)
-    os.replace(temporary, folder / f"{key}.json.gz")
+    write_whole(folder / f"{key}.json.gz", data)
 
 
 # --- local worker processes -----------------------------------------------

@@ -28,6 +28,7 @@ from gazedrake.experiment.statistics import (
     map_cells,
     ok_rows,
 )
+from gazedrake.output_files import whole_file, write_whole
 
 
 def fov_y_degrees(camera) -> float:
@@ -40,7 +41,7 @@ def write_trial_csv(rows, path: Path) -> None:
     """The per-trial rows (every column of the results file but its row
     check) as a plain CSV."""
     columns = [c for c in COLUMNS if c != CHECK_FIELD]
-    with Path(path).open("w", newline="") as stream:
+    with whole_file(path, "w", newline="") as stream:
         writer = csv.DictWriter(stream, columns, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
@@ -103,7 +104,7 @@ def write_fig5(rows, folder: Path, title: str) -> list[Path]:
     report = markdown_report(reported, title=title,
                              notes=shared_trials_text(reported))
     report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
-    (folder / "summary.md").write_text(report + "\n")
+    write_whole(folder / "summary.md", report + "\n")
     write_trial_csv(rows, folder / "results.csv")
     return figures
 
@@ -152,7 +153,7 @@ def write_map(rows, folder: Path, title: str) -> Path | None:
         parts += [f"![map]({figure.name})", ""]
     parts += [markdown_report(rows, title=f"{title}: every condition")
               .replace("# ", "## ", 1)]
-    (folder / "summary.md").write_text("\n".join(parts) + "\n")
+    write_whole(folder / "summary.md", "\n".join(parts) + "\n")
     write_trial_csv(rows, folder / "results.csv")
     return figure
 
@@ -228,8 +229,8 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
         parts += [f"## Decision time: {level}", "",
                   hand_eye.markdown_hand_eye(summaries, radius_px), "",
                   f"![{figure.stem}]({figure.name})", ""]
-    (folder / "summary.md").write_text("\n".join(parts) + "\n")
-    with (folder / "reaches.csv").open("w", newline="") as stream:
+    write_whole(folder / "summary.md", "\n".join(parts) + "\n")
+    with whole_file(folder / "reaches.csv", "w", newline="") as stream:
         writer = csv.DictWriter(stream, REACH_COLUMNS, extrasaction="ignore")
         writer.writeheader()
         writer.writerows({k: (round(v, 6) if isinstance(v, float)
