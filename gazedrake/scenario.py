@@ -27,18 +27,40 @@ from gazedrake.decision.strategies import STRATEGY_NAMES
 from gazedrake.perception.observation_model import LearntSetting, read_learnt_setting
 from gazedrake.task_model import OPTION_MEAN_DURATIONS
 
+MAX_TRIAL_SECONDS = 86400.0
+"""The longest trial accepted: one simulated day."""
+
+MAX_OBSERVATION_NOISE = 10.0
+"""The largest ``perception.observation_noise``: ten times the default
+noise puts the centroid noise at 200 px at the image corner, most of a
+320-pixel image."""
+
+
+def _range(low, high, unit: str) -> dict:
+    """A field's physical range (``low`` to ``high`` in ``unit``, a list
+    field's every item), as dataclass field metadata; ``ValidateScenario``
+    refuses a value outside it. The field's docstring gives the reason."""
+    return {"range": (low, high, unit)}
+
 
 @dc.dataclass
 class TableConfig:
     """The table the robot works at (a box welded to the world)."""
 
-    centre_xy: list[float] = dc.field(default_factory=lambda: [0.27, 0.0])
+    centre_xy: list[float] = dc.field(default_factory=lambda: [0.27, 0.0],
+                                      metadata=_range(-1.0, 1.0, "m"))
     """Centre of the table top in the world x-y plane (m). The only place the
-    robot knows without looking."""
+    robot knows without looking. Range -1 to 1 m: the palms reach about
+    0.45 m from the shoulders; a table farther is out of every reach (what
+    lies on it is checked by IK, see ``robot.workspace_reach``)."""
 
-    top_height: float = 0.0
+    top_height: float = dc.field(default=0.0,
+                                 metadata=_range(-0.05, 0.03, "m"))
     """Height of the top surface in the world frame (m). The top's size is
-    the model's (``models/table.sdf``)."""
+    the model's (``models/table.sdf``). Range -5 to 3 cm, a coarse bound:
+    whether the palms reach every goal of the scenario's workspace at its
+    height is checked by IK before a trial (``workspace_reach``; with the
+    default workspace, -6 to 2 cm are reached, 2.5 cm is not)."""
 
 
 @dc.dataclass
@@ -68,20 +90,29 @@ class WorkspaceConfig:
     (m). A spawn region with no such spot is full: the new object goes to
     the other side's, and when both are full (about four objects each) the
     spawn is skipped and logged as ``spawn_skipped``, so objects never
-    overlap."""
+    overlap. Range: from an object's diameter (4 cm; closer, two objects
+    would overlap) to the spawn region's diagonal (farther, a region holds
+    one object)."""
 
 
 @dc.dataclass
 class TaskConfig:
     """The pick-and-place task and its magnet grasp."""
 
-    grasp_sensitivity: float = 0.01
+    grasp_sensitivity: float = dc.field(default=0.01,
+                                        metadata=_range(0.0005, 0.04, "m"))
     """Largest palm-to-object offset in the table plane at which the magnet
     grasp holds, and at which reaching options count as successful (m). The
-    paper runs 0.01 and 0.02."""
+    paper runs 0.01 and 0.02. Range 0.5 mm to 4 cm: from a sixth of the
+    arm's 3 mm reach error (the map runs 0.5 cm) to the objects' 4 cm
+    diameter (a magnet that held farther would hold the air beside an
+    object)."""
 
-    spawn_period: float = 60.0
-    """A new object appears every this many seconds (s)."""
+    spawn_period: float = dc.field(default=60.0,
+                                   metadata=_range(0.0, MAX_TRIAL_SECONDS, "s"))
+    """A new object appears every this many seconds (s). Range: from the
+    shortest option's mean duration (faster spawns flood the table before
+    an arm can act) to a day (``MAX_TRIAL_SECONDS``: longer never spawns)."""
 
     initial_objects: int = 2
     """Objects on the table at time zero."""
@@ -95,8 +126,10 @@ class TaskConfig:
     is logged as ``spawn_skipped`` and counted in the summary, as is one
     for which neither spawn region has room (``min_object_spacing``)."""
 
-    seconds_per_trial: float = 300.0
-    """Length of one trial on the simulator clock (s)."""
+    seconds_per_trial: float = dc.field(default=300.0,
+                                        metadata=_range(0.0, MAX_TRIAL_SECONDS, "s"))
+    """Length of one trial on the simulator clock (s). Range 0 s to a day
+    (``MAX_TRIAL_SECONDS``; the paper's trials are 300 s)."""
 
 
 @dc.dataclass
@@ -104,51 +137,80 @@ class ArmConfig:
     """The option controllers of both arms (Table II)."""
 
     option_mean_durations: list[float] = dc.field(
-        default_factory=lambda: OPTION_MEAN_DURATIONS.tolist())
+        default_factory=lambda: OPTION_MEAN_DURATIONS.tolist(),
+        metadata=_range(0.1, 60.0, "s"))
     """Mean durations of moveToObject, moveToTable, moveToContainer,
-    graspObject and releaseObject (s, Table II)."""
+    graspObject and releaseObject (s, Table II). Range 0.1 s to a minute
+    each: Table II's are 1 to 3.3 s; no arm move of the iCub is faster than
+    its controllers' 0.1 s trajectories, and one of a minute is no
+    reach."""
 
-    duration_spread: float = 0.1
+    duration_spread: float = dc.field(default=0.1,
+                                      metadata=_range(0.0, 1.0, ""))
     """Relative spread of option durations: each is the mean times a
-    log-normal factor with this sigma and unit mean."""
+    log-normal factor with this sigma and unit mean. Range 0 to 1: a sigma
+    of 1 already spreads a 3 s option from 0.4 s to 21 s (95%)."""
 
-    reach_error_std: float = 0.003
+    reach_error_std: float = dc.field(default=0.003,
+                                      metadata=_range(0.0, 0.01, "m"))
     """Standard deviation per axis of the palm's error in the table plane at
     the end of a move (m); about 0.5 cm mean radial error with the default
-    as the iCub controllers have."""
+    as the iCub controllers have. Range 0 to 1 cm: at 1 cm per axis the
+    palm misses a 1 cm sensitivity most times; beyond, it misses the 4 cm
+    object itself, and no arm that does is an iCub's."""
 
     hover_offset: list[float] = dc.field(
-        default_factory=lambda: [0.0, -0.05, 0.06])
+        default_factory=lambda: [0.0, -0.05, 0.06],
+        metadata=_range(-0.1, 0.15, "m"))
     """Where moveToObject leaves the right palm, from the object's centre
     (m; the left arm's is mirrored): 6 cm up and 5 cm to the outside, so
     that the hand does not hide the object from the eye (directly above,
-    it hides up to 97% of it)."""
+    it hides up to 97% of it). Range -10 to 15 cm per axis, and at least
+    ``grasp_height`` up: graspObject moves the palm from here down onto
+    the object in a short move (Table II's 2.9 s), and every hover over the
+    spawn regions must be reached palm-down (checked by IK before a
+    trial)."""
 
-    grasp_height: float = 0.03
-    """Palm height above an object's centre for graspObject (m)."""
+    grasp_height: float = dc.field(default=0.03,
+                                   metadata=_range(0.02, 0.1, "m"))
+    """Palm height above an object's centre for graspObject (m). Range 2 to
+    10 cm: at the objects' 2 cm radius the palm touches the top; a magnet
+    10 cm above holds nothing."""
 
-    release_height: float = 0.08
-    """Palm height above the table for moveToContainer and moveToTable (m)."""
+    release_height: float = dc.field(default=0.08,
+                                     metadata=_range(0.04, 0.3, "m"))
+    """Palm height above the table for moveToContainer and moveToTable (m).
+    Range 4 to 30 cm: above the containers' 3 cm walls with an object held,
+    and within the arm's reach over the container and the rest point
+    (checked by IK before a trial)."""
 
-    retarget_distance: float = 0.002
-    """A move re-plans when its goal moves further than this (m)."""
+    retarget_distance: float = dc.field(default=0.002,
+                                        metadata=_range(0.0, 0.02, "m"))
+    """A move re-plans when its goal moves further than this (m). Range 0
+    to 2 cm: a goal that moved farther than the paper's largest grasp
+    sensitivity must be re-planned or the move misses it."""
 
 
 @dc.dataclass
 class GazeConfig:
     """The gaze controller (iKinGazeCtrl trajectory times)."""
 
-    eyes_time: float = 0.25
-    """Duration of the eyes' min-jerk move (s)."""
+    eyes_time: float = dc.field(default=0.25, metadata=_range(0.01, 5.0, "s"))
+    """Duration of the eyes' min-jerk move (s). Range 10 ms to 5 s: a human
+    saccade takes 20-200 ms; a gaze move of 5 s is longer than any
+    option."""
 
-    neck_time: float = 0.75
+    neck_time: float = dc.field(default=0.75, metadata=_range(0.01, 5.0, "s"))
     """Duration of the neck's min-jerk move (s); the gaze is settled and the
-    image is read when both have finished."""
+    image is read when both have finished. Range 10 ms to 5 s, as
+    ``eyes_time``."""
 
-    min_fixation_time: float = 0.3
+    min_fixation_time: float = dc.field(default=0.3,
+                                        metadata=_range(0.0, 5.0, "s"))
     """Shortest time from one fixation command to reading its image (s):
     the eyes' saccade, the image transfer and the detection. A fixation of
-    the point already fixated costs this much and no more."""
+    the point already fixated costs this much and no more. Range 0 to 5 s,
+    as ``eyes_time``."""
 
 
 @dc.dataclass
@@ -170,16 +232,24 @@ class ArbiterConfig:
     figures, section III: ``paper_decision_time`` for the strategies that
     weigh imagined observations, nothing for the baselines)."""
 
-    fixed_decision_time: float = 0.0
-    """Seconds charged per decision when ``decision_time`` is "fixed"."""
+    fixed_decision_time: float = dc.field(default=0.0,
+                                          metadata=_range(0.0, 60.0, "s"))
+    """Seconds charged per decision when ``decision_time`` is "fixed".
+    Range 0 s to a minute: a trial of 300 s then holds five decisions;
+    longer, the arms wait on a gaze that never comes."""
 
-    paper_decision_time: float = 0.5
+    paper_decision_time: float = dc.field(default=0.5,
+                                          metadata=_range(0.0, 60.0, "s"))
     """Seconds charged per decision of a deliberating strategy (reward and
     its variants) when ``decision_time`` is "paper": the paper's "0.5
-    seconds or more"; the baselines are charged nothing."""
+    seconds or more"; the baselines are charged nothing. Range 0 s to a
+    minute, as ``fixed_decision_time``."""
 
-    n_imaginary_observations: int = 20
-    """Imaginary observations per candidate fixation (eq. 8)."""
+    n_imaginary_observations: int = dc.field(default=20,
+                                             metadata=_range(1, 1000, ""))
+    """Imaginary observations per candidate fixation (eq. 8). Range 1 to
+    1,000: a decision's cost grows with it, and at 1,000 one takes 50 times
+    the default's."""
 
 
 @dc.dataclass
@@ -190,25 +260,37 @@ class PerceptionConfig:
     """"particle_filter" (the paper's visual memory fed by the camera) or
     "oracle" (ground truth: gaze cannot matter; the upper bound)."""
 
-    observation_noise: float = 1.0
+    observation_noise: float = dc.field(
+        default=1.0, metadata=_range(0.0, MAX_OBSERVATION_NOISE, ""))
     """Scales every triangulation noise source together: 0 = noiseless
-    geometry, 1 = the default noise (``perception.triangulation``)."""
+    geometry, 1 = the default noise (``perception.triangulation``). Range
+    0 to ``MAX_OBSERVATION_NOISE``."""
 
-    min_visible_fraction: float = 0.5
+    min_visible_fraction: float = dc.field(default=0.5,
+                                           metadata=_range(0.0, 1.0, ""))
     """An object blob with less than this fraction of the pixels a whole
     object would have is not used: an arm hides part of it (or the image
-    border cuts it) and its centroid is biased (up to 2 cm measured)."""
+    border cuts it) and its centroid is biased (up to 2 cm measured).
+    Range 0 to 1: a fraction."""
 
-    n_particles: int = 500
-    """Particles per entity."""
+    n_particles: int = dc.field(default=500,
+                                metadata=_range(1, 1_000_000, ""))
+    """Particles per entity. Range 1 to a million; the memory a trial would
+    need is checked as well (``estimated_memory_mb``)."""
 
-    diffusion_std: float = 0.01
+    diffusion_std: float = dc.field(default=0.01,
+                                    metadata=_range(0.0, 0.05, "m"))
     """Std of the noise added to an entity unseen for ``unseen_interval``
-    (m; the paper's 1.0 cm)."""
+    (m; the paper's 1.0 cm). Range 0 to 5 cm: at 5 cm a step a belief
+    unseen for a minute already spreads over several spawn regions; at
+    10 m (tried) it leaves the table at its first diffusion and the trial
+    fails."""
 
-    unseen_interval: float = 3.0
+    unseen_interval: float = dc.field(default=3.0,
+                                      metadata=_range(0.1, 300.0, "s"))
     """Seconds unseen after which (and every further such interval) the
-    diffusion is added (the paper's 3 s)."""
+    diffusion is added (the paper's 3 s). Range 0.1 s to 300 s, the
+    paper's trial: unseen for longer is unseen for the whole trial."""
 
     detector: str = "rendered"
     """How a fixation's image is read: "rendered" (the camera's label
@@ -279,8 +361,11 @@ def _default_camera() -> CameraConfig:
 class ReplayConfig:
     """The Meshcat replay."""
 
-    frames_per_second: float = 10.0
-    """Frames per simulated second in the recorded replay."""
+    frames_per_second: float = dc.field(default=10.0,
+                                        metadata=_range(0.1, 100.0, ""))
+    """Frames per simulated second in the recorded replay. Range 0.1 to
+    100: a frame every 10 s still shows each option; above 100 (the iCub
+    controllers' 10 ms period) the replay grows without showing more."""
 
 
 @dc.dataclass
@@ -312,25 +397,6 @@ class ScenarioError(ValueError):
     line naming the field."""
 
 
-TABLE_HEIGHT_RANGE = (-0.05, 0.03)
-"""Table heights (m) at which every workspace goal of the default scenario
-is reached palm-down by IK (``tests/test_arm_ik.py``'s goals; checked at
--0.1, -0.05, -0.03, 0.03, 0.05: reached from -0.05 to 0.03 only)."""
-
-GRASP_SENSITIVITY_RANGE = (0.0005, 0.04)
-"""``task.grasp_sensitivity`` (m): from half a millimetre (a sixth of the
-arm's 3 mm reach error; the paper runs 1 and 2 cm, the map 0.5 cm) to the
-objects' 4 cm diameter (a magnet that held farther would hold the air
-beside an object)."""
-
-MAX_TRIAL_SECONDS = 86400.0
-"""The longest trial accepted: one simulated day."""
-
-MAX_REPLAY_FPS = 100.0
-"""The iCub controllers' 10 ms period, the finest motion worth a frame."""
-
-MAX_CAMERA_PIXELS = 4096 * 4096
-
 BASE_MEMORY_MB = 320.0
 MEMORY_MB_PER_POOL_OBJECT = 0.55
 BYTES_PER_IMAGINED_PARTICLE = 32.0
@@ -348,21 +414,27 @@ def _check_positive(name, value, allow_zero=False):
 
 def _check_between(name, value, low, high, unit=""):
     if not (np.isfinite(value) and low <= value <= high):
-        raise ScenarioError(f"{name} must be in [{low:g}, {high:g}]{unit}, "
-                            f"got {value}")
+        raise ScenarioError(f"{name} must be in [{_number(low)}, "
+                            f"{_number(high)}]{unit}, got {value}")
+
+
+def _number(value) -> str:
+    """A bound as people write it: 1,000,000 for an int, 0.05 for a float."""
+    return f"{value:,}" if isinstance(value, int) else f"{value:g}"
 
 
 def _check_choice(name, value, choices):
     if value not in choices:
         raise ScenarioError(f"{name} must be one of {', '.join(choices)}; "
-                            f"got {value!r}")
+                            f"got {_short(value)}")
 
 
 def _check_vector(name, values, size):
     if len(values) != size:
-        raise ScenarioError(f"{name} needs {size} values, got {values}")
+        raise ScenarioError(f"{name} needs {size} values, got "
+                            f"{_short(list(values))}")
     if not np.all(np.isfinite(values)):
-        raise ScenarioError(f"{name} must be finite, got {values}")
+        raise ScenarioError(f"{name} must be finite, got {list(values)}")
 
 
 def _check_range(name, values):
@@ -373,16 +445,12 @@ def _check_range(name, values):
 
 def _check_task(scenario):
     task = scenario.task
-    _check_between("task.grasp_sensitivity", task.grasp_sensitivity,
-                   *GRASP_SENSITIVITY_RANGE, " m")
     shortest = min(scenario.arms.option_mean_durations)
     if not (np.isfinite(task.spawn_period) and task.spawn_period >= shortest):
         raise ScenarioError(
             f"task.spawn_period must be at least the shortest option "
             f"({shortest:g} s): faster spawns flood the table; got "
             f"{task.spawn_period}")
-    _check_between("task.seconds_per_trial", task.seconds_per_trial, 0.0,
-                   MAX_TRIAL_SECONDS, " s")
     _check_positive("task.max_objects", task.max_objects)
     if not 0 <= task.initial_objects <= task.max_objects:
         raise ScenarioError("task.initial_objects must be in "
@@ -390,27 +458,18 @@ def _check_task(scenario):
                             f"{task.initial_objects}")
 
 
-def _check_timing(scenario):
-    gaze = scenario.gaze
-    _check_positive("gaze.eyes_time", gaze.eyes_time)
-    _check_positive("gaze.neck_time", gaze.neck_time)
-    _check_positive("gaze.min_fixation_time", gaze.min_fixation_time, True)
-    _check_between("replay.frames_per_second",
-                   scenario.replay.frames_per_second, 0.1,
-                   MAX_REPLAY_FPS, " (more makes the replay huge)")
-
-
 def _check_arms(scenario):
+    """The arms' lists have their lengths, and the hover is above the grasp
+    (graspObject moves down onto the object); the ranges are the fields'
+    (``_check_field_ranges``)."""
     arms = scenario.arms
-    _check_positive("arms.duration_spread", arms.duration_spread, True)
-    _check_positive("arms.reach_error_std", arms.reach_error_std, True)
     _check_vector("arms.option_mean_durations", arms.option_mean_durations, 5)
-    for value in arms.option_mean_durations:
-        _check_positive("arms.option_mean_durations", value)
     _check_vector("arms.hover_offset", arms.hover_offset, 3)
-    _check_positive("arms.grasp_height", arms.grasp_height)
-    _check_positive("arms.release_height", arms.release_height)
-    _check_positive("arms.retarget_distance", arms.retarget_distance, True)
+    if not arms.hover_offset[2] >= arms.grasp_height:
+        raise ScenarioError(
+            f"arms.hover_offset is {arms.hover_offset[2]:g} m up, below "
+            f"arms.grasp_height {arms.grasp_height:g} m: graspObject moves "
+            "down from the hover onto the object")
 
 
 def _table_bounds(scenario) -> np.ndarray:
@@ -433,8 +492,6 @@ def _check_workspace(scenario):
     from gazedrake.world.scene_models import OBJECT_RADIUS
     table, workspace = scenario.table, scenario.workspace
     _check_vector("table.centre_xy", table.centre_xy, 2)
-    _check_between("table.top_height", table.top_height,
-                   *TABLE_HEIGHT_RANGE, " m (where the arms reach)")
     _check_range("workspace.spawn_x", workspace.spawn_x)
     _check_range("workspace.spawn_y", workspace.spawn_y)
     _check_vector("workspace.container_xy", workspace.container_xy, 2)
@@ -446,10 +503,35 @@ def _check_workspace(scenario):
                             bounds, OBJECT_RADIUS)
     _check_on_table("workspace.container_xy", workspace.container_xy, bounds)
     _check_on_table("workspace.rest_xy", workspace.rest_xy, bounds)
+    _check_container_place(workspace)
     diagonal = np.hypot(np.ptp(workspace.spawn_x), np.ptp(workspace.spawn_y))
     _check_between("workspace.min_object_spacing",
-                   workspace.min_object_spacing, 0.0, round(diagonal, 4),
-                   " m (at most the spawn region's diagonal)")
+                   workspace.min_object_spacing, 2 * OBJECT_RADIUS,
+                   round(diagonal, 4), " m (from an object's diameter to the "
+                   "spawn region's diagonal)")
+
+
+def _check_container_place(workspace):
+    """The right container and its mirror image, the left one, stand apart
+    (off the table's midline) and clear of both spawn regions (an object
+    must not spawn in or under a container)."""
+    from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
+    half = CONTAINER_SIZE[0] / 2
+    x, y = workspace.container_xy
+    if abs(y) < half:
+        raise ScenarioError(
+            f"workspace.container_xy {[x, y]}: the container is within "
+            f"{half * 100:g} cm of the table's midline, where it and its "
+            "mirror image (the left container) would overlap")
+    for sign, side in ((1, "right"), (-1, "left")):
+        low_y, high_y = sorted(sign * v for v in workspace.spawn_y)
+        clear = OBJECT_RADIUS + half
+        if (workspace.spawn_x[0] - clear < x < workspace.spawn_x[1] + clear
+                and low_y - clear < y < high_y + clear):
+            raise ScenarioError(
+                f"workspace.container_xy {[x, y]}: the container overlaps "
+                f"the {side} spawn region (workspace.spawn_x/spawn_y), so "
+                "objects would spawn in it")
 
 
 def _check_camera(camera):
@@ -468,20 +550,54 @@ def _check_camera(camera):
                                 f"degrees, got {value}")
     if camera.focal.y is None:
         raise ScenarioError("camera.focal.y is needed (degrees)")
-    _check_positive("camera.clipping_near", camera.clipping_near)
-    if not camera.clipping_far > camera.clipping_near:
-        raise ScenarioError("camera.clipping_far must be beyond "
-                            f"camera.clipping_near, got {camera.clipping_far}")
+    _check_camera_names(camera)
+    _check_between("camera.clipping_near", camera.clipping_near,
+                   *CLIPPING_NEAR_RANGE, " m")
+    _check_between("camera.clipping_far", camera.clipping_far,
+                   *CLIPPING_FAR_RANGE, " m")
+    if not camera.clipping_near <= camera.z_near < camera.z_far \
+            <= camera.clipping_far:
+        raise ScenarioError(
+            f"camera.z_near {camera.z_near:g} and camera.z_far "
+            f"{camera.z_far:g} m must lie within the clipping planes "
+            f"({camera.clipping_near:g} to {camera.clipping_far:g} m)")
     _check_positive("camera.fps", camera.fps)
+
+
+CLIPPING_NEAR_RANGE = (0.001, 0.2)
+"""``camera.clipping_near`` (m): the table's nearest corner is about 0.3 m
+from the eye; a nearer plane beyond 0.2 m would cut the arms reaching
+there."""
+
+CLIPPING_FAR_RANGE = (1.0, 1000.0)
+"""``camera.clipping_far`` (m): the table's farthest corner is under 1 m
+from the eye; a plane nearer than that cuts the scene the strategies
+assume is seen."""
+
+CAMERA_NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
+"""``camera.name``: Drake names the camera's systems and ports after it (and
+the diagram file shows it), so a letter, digit or underscore, 64 at
+most."""
+
+RENDERER_CLASSES = ("", "RenderEngineVtk", "RenderEngineGl")
+"""``camera.renderer_class``: Drake's engines that render in this process
+("" is Drake's default, VTK; RenderEngineGl needs an X display).
+RenderEngineGltfClient is left out: it needs a render server."""
+
+
+def _check_camera_names(camera):
+    if not CAMERA_NAME.match(camera.name):
+        raise ScenarioError("camera.name must be 1 to 64 letters, digits or "
+                            f"underscores, got {_short(camera.name)}")
+    if camera.renderer_class not in RENDERER_CLASSES:
+        raise ScenarioError(
+            "camera.renderer_class must be RenderEngineVtk, RenderEngineGl "
+            f"or empty (Drake's default), got {_short(camera.renderer_class)}")
 
 
 def _check_decisions(scenario):
     _check_choice("arbiter.decision_time", scenario.arbiter.decision_time,
                   DECISION_TIME_MODES)
-    _check_positive("arbiter.fixed_decision_time",
-                    scenario.arbiter.fixed_decision_time, True)
-    _check_positive("arbiter.paper_decision_time",
-                    scenario.arbiter.paper_decision_time, True)
     _check_choice("arbiter.strategy", scenario.arbiter.strategy,
                   STRATEGY_NAMES)
     _check_choice("perception.mode", scenario.perception.mode,
@@ -494,15 +610,8 @@ def _check_decisions(scenario):
 def _check_perception(scenario):
     _check_choice("perception.detector", scenario.perception.detector,
                   ("rendered", "projection"))
-    perception = scenario.perception
-    _check_positive("perception.observation_noise",
-                    perception.observation_noise, True)
-    _check_positive("perception.n_particles", perception.n_particles)
-    _check_between("perception.min_visible_fraction",
-                   perception.min_visible_fraction, 0.0, 1.0)
-    _check_positive("perception.diffusion_std", perception.diffusion_std,
-                    True)
-    _check_positive("perception.unseen_interval", perception.unseen_interval)
+    _check_positive("perception.n_particles",   # the memory check's
+                    scenario.perception.n_particles)
 
 
 def estimated_memory_mb(scenario) -> float:
@@ -622,6 +731,31 @@ def _check_model_setting(scenario, model_field):
         f"{needed.describe()}; learn its model with: {command}")
 
 
+def field_range(dotted_name: str) -> tuple:
+    """The (low, high, unit) range of a Scenario field such as
+    ``"task.grasp_sensitivity"`` (see ``_range``)."""
+    section, name = dotted_name.split(".")
+    config = {f.name: f.type for f in dc.fields(Scenario)}[section]
+    return {f.name: f for f in dc.fields(config)}[name].metadata["range"]
+
+
+def _check_field_ranges(scenario):
+    """Every field with a range (``_range``) holds a value in it (each item
+    of a list field)."""
+    for section in dc.fields(scenario):
+        config = getattr(scenario, section.name)
+        if not dc.is_dataclass(config):
+            continue
+        for field in dc.fields(config):
+            if "range" not in field.metadata:
+                continue
+            low, high, unit = field.metadata["range"]
+            value = getattr(config, field.name)
+            for item in value if isinstance(value, list) else [value]:
+                _check_between(f"{section.name}.{field.name}", item, low,
+                               high, f" {unit}" if unit else "")
+
+
 def ValidateScenario(scenario: Scenario, *, check_files=True) -> Scenario:
     """Checks the values a YAML schema cannot (ranges, lengths, places on
     the table, the memory a trial would need, the learnt files); returns
@@ -630,8 +764,8 @@ def ValidateScenario(scenario: Scenario, *, check_files=True) -> Scenario:
         raise ScenarioError("random_seed must be in [0, 2**63), got "
                             f"{scenario.random_seed}")
     _check_arms(scenario)
+    _check_field_ranges(scenario)
     _check_task(scenario)
-    _check_timing(scenario)
     _check_decisions(scenario)
     _check_perception(scenario)
     _check_workspace(scenario)
@@ -711,7 +845,7 @@ class _ScenarioYamlLoader(yaml.SafeLoader):
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise ScenarioError(
-                    f"duplicate key {key!r} (line {key_node.start_mark.line + 1})")
+                    f"duplicate key {_short(key)} (line {key_node.start_mark.line + 1})")
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
 
@@ -729,15 +863,107 @@ _ScenarioYamlLoader.add_implicit_resolver(
     list("-+0123456789"))
 
 
+MAX_YAML_DEPTH = 16
+"""Deepest nesting of a scenario text: the deepest field of the schema
+(``camera.X_PB.rotation.deg``) is five levels down. Deeper texts are
+refused before they are built (PyYAML builds them by recursion)."""
+
+MAX_YAML_VALUES = 10_000
+"""Most values a scenario text may stand for, an alias counted at each of
+its uses: every field written out is about 100 values. Aliases that expand
+to more (an alias bomb) are refused before anything is built."""
+
+_PLAIN_TAG = re.compile(r"^!\w+$|^tag:yaml\.org,2002:(str|int|float|bool|"
+                        r"null|map|seq)$")
+"""The tags a scenario may carry: Drake's variant tags (``!FovDegrees``)
+and YAML's plain types (``!!str``); not ``!!python/...`` or ``!!merge``."""
+
+
+@dc.dataclass
+class _OpenNode:
+    """A collection being read by ``_check_yaml_shape``."""
+
+    anchor: str | None
+    is_mapping: bool
+    values: int = 1
+    """Values it stands for so far (itself, its items, aliases expanded)."""
+    key: str | None = None
+    """A mapping's key whose value is being read (None between values)."""
+
+
+def _check_yaml_shape(text: str):
+    """Refuses in one line naming the field what the YAML parser would turn
+    into an unbounded or foreign value: a tag other than ``_PLAIN_TAG``, a
+    merge key, nesting deeper than ``MAX_YAML_DEPTH``, a recursive alias,
+    and more than ``MAX_YAML_VALUES`` values once aliases are expanded.
+    Reads the event stream, which builds nothing."""
+    anchor_values, open_nodes = {}, []
+
+    def where(line):
+        keys = [node.key for node in open_nodes if node.key is not None]
+        return f"{'.'.join(keys) or 'scenario'} (line {line})"
+
+    for event in yaml.parse(text, Loader=_ScenarioYamlLoader):
+        line = event.start_mark.line + 1
+        parent = open_nodes[-1] if open_nodes else None
+        if (parent is not None and parent.is_mapping and parent.key is None
+                and not isinstance(event, yaml.CollectionEndEvent)):
+            if not isinstance(event, yaml.ScalarEvent):
+                raise ScenarioError(f"{where(line)}: a key must be a plain "
+                                    "name")
+            if event.value == "<<" and event.implicit[0]:
+                raise ScenarioError(f"{where(line)}: merge key << is not "
+                                    "supported: write the fields out")
+            parent.key = _cut(event.value, 40)
+            continue   # a key: its value comes next
+        tag = getattr(event, "tag", None)
+        if tag is not None and not _PLAIN_TAG.match(tag):
+            shown = _cut(tag.replace("tag:yaml.org,2002:", "!!"))
+            raise ScenarioError(f"{where(line)}: tag {shown} is not "
+                                "allowed: a scenario holds plain values and "
+                                "Drake's tags such as !FovDegrees")
+        if isinstance(event, yaml.CollectionStartEvent):
+            open_nodes.append(_OpenNode(
+                event.anchor, isinstance(event, yaml.MappingStartEvent)))
+            if len(open_nodes) > MAX_YAML_DEPTH:
+                raise ScenarioError(f"{where(line)}: nested deeper than "
+                                    f"{MAX_YAML_DEPTH} levels")
+            continue
+        if isinstance(event, yaml.CollectionEndEvent):
+            node = open_nodes.pop()
+            anchor, values = node.anchor, node.values
+            parent = open_nodes[-1] if open_nodes else None
+        elif isinstance(event, yaml.AliasEvent):
+            anchor, values = None, anchor_values.get(event.anchor)
+            if values is None:
+                raise ScenarioError(f"{where(line)}: alias "
+                                    f"*{_cut(event.anchor)} refers to no "
+                                    "anchor before it (or to its own value)")
+        elif isinstance(event, yaml.ScalarEvent):
+            anchor, values = event.anchor, 1
+        else:
+            continue
+        if anchor is not None:
+            anchor_values[anchor] = values
+        if parent is not None:
+            parent.values += values
+            if parent.values > MAX_YAML_VALUES:
+                raise ScenarioError(f"{where(line)}: expands to more than "
+                                    f"{MAX_YAML_VALUES:,} values (aliases "
+                                    "counted at each use)")
+            parent.key = None
+
+
 def _parse_yaml(text: str, label: str) -> dict:
     """The raw mapping of a scenario text; one-line errors."""
     try:
+        _check_yaml_shape(text)
         raw = yaml.load(text, Loader=_ScenarioYamlLoader)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark
         where = f" (line {mark.line + 1})" if mark else ""
         raise ScenarioError(f"{label}: not valid YAML{where}: "
-                            f"{error.problem}") from error
+                            f"{_cut(str(error.problem), 200)}") from error
     except yaml.YAMLError as error:
         raise ScenarioError(f"{label}: not valid YAML: "
                             f"{_one_line(error)}") from error
@@ -790,13 +1016,13 @@ def _check_fields(raw, schema, path):
     fields = _schema_fields(schema)
     if not isinstance(raw, dict):
         raise ScenarioError(f"{path.rstrip('.') or 'scenario'} must be a "
-                            f"mapping, got {raw!r}")
+                            f"mapping, got {_short(raw)}")
     for key, value in raw.items():
         name = f"{path}{key}"
         if key == "_tag":
             continue
         if key not in fields:
-            raise ScenarioError(f"unknown field {name}")
+            raise ScenarioError(f"unknown field {_cut(name, 80)}")
         kind = _unwrap(fields[key], value)
         if value is None or kind is None:
             continue
@@ -806,17 +1032,29 @@ def _check_fields(raw, schema, path):
                 isinstance(value, bool) and kind is not bool
                 or not isinstance(value, _PLAIN_TYPES[kind])):
             raise ScenarioError(f"{name} must be {kind.__name__}, got "
-                                f"{value!r}")
+                                f"{_short(value)}")
         elif kind == list[float] and not (
                 isinstance(value, list) and all(
                     isinstance(v, (int, float)) and not isinstance(v, bool)
                     for v in value)):
             raise ScenarioError(f"{name} must be a list of numbers, got "
-                                f"{value!r}")
+                                f"{_short(value)}")
 
 
 def _one_line(error: Exception) -> str:
-    return " ".join(str(error).split())
+    """The error's message on one line, at most 300 characters."""
+    return _cut(" ".join(str(error).split()), 300)
+
+
+def _cut(text: str, limit: int = 60) -> str:
+    """``text`` cut to ``limit`` characters: a message names a bad value
+    without printing a large one whole."""
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _short(value) -> str:
+    """``repr(value)`` cut to 60 characters (``_cut``)."""
+    return _cut(repr(value))
 
 
 def ScenarioToYaml(scenario: Scenario) -> str:

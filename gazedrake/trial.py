@@ -13,8 +13,10 @@ from pydrake.systems.analysis import Simulator
 
 from gazedrake.diagram import GazeStation, MakeGazeStation
 from gazedrake.event_clock import EventClock
-from gazedrake.scenario import Scenario
+from gazedrake.output_files import write_whole
+from gazedrake.scenario import Scenario, ScenarioError
 from gazedrake.trial_log import TrialLog
+from gazedrake.workspace_reach import CheckWorkspaceReach
 
 
 @dc.dataclass
@@ -58,6 +60,51 @@ def TrialSummary(station: GazeStation, context, duration) -> dict:
     }
 
 
+BUILD_ERROR_FIELDS = (
+    ("renderer", "camera.renderer_class"),
+    ("display", "camera.renderer_class"),
+    ("clipping", "camera.clipping_near/clipping_far"),
+    ("depth range", "camera.z_near/z_far"),
+    ("camera", "camera"),
+    ("meshcat", "replay"),
+)
+"""The field an error of Drake's while building names, by a word of its
+message (the first that matches); otherwise "scenario"."""
+
+
+def StartTrial(scenario: Scenario, *, meshcat=None, live=False):
+    """Builds the diagram of ``scenario`` and takes its first update
+    (``Simulator.Initialize``) without simulating; returns the station and
+    the simulator. Whatever Drake refuses while building is a
+    ``ScenarioError``, one line naming the field (``BUILD_ERROR_FIELDS``),
+    so that every run says it before its trial starts."""
+    try:
+        station = MakeGazeStation(scenario, meshcat=meshcat)
+        simulator = Simulator(station.diagram)
+        if meshcat is not None:   # before Initialize: its publish is frame 0
+            meshcat.StartRecording(
+                frames_per_second=scenario.replay.frames_per_second,
+                set_visualizations_while_recording=live)
+        simulator.Initialize()
+    except RuntimeError as error:   # Drake's refusals are RuntimeErrors
+        message = " ".join(str(error).split())
+        field = next((name for word, name in BUILD_ERROR_FIELDS
+                      if word in message.lower()), "scenario")
+        raise ScenarioError(f"{field}: the diagram cannot be built: "
+                            f"{message[:300]}") from error
+    return station, simulator
+
+
+def CheckScenarioRuns(scenario: Scenario) -> None:
+    """What ``--check`` and the scripts check before any trial, beyond
+    ``ValidateScenario``: the arms reach every goal of the task
+    (``CheckWorkspaceReach``) and the diagram builds and takes its first
+    update (``StartTrial``); ``ScenarioError`` names the field. Not part
+    of ``RunTrial``, so that a trial's timings stay its own."""
+    CheckWorkspaceReach(scenario)
+    StartTrial(scenario)
+
+
 def RunTrial(scenario: Scenario, *, meshcat=None, live=False,
              progress=None) -> TrialResult:
     """Simulates ``scenario.task.seconds_per_trial`` seconds from event to
@@ -65,14 +112,8 @@ def RunTrial(scenario: Scenario, *, meshcat=None, live=False,
     simulated time every 10 s. With ``meshcat`` the trial is recorded for
     the replay; ``live`` also draws it in Meshcat's live view as it
     runs."""
-    station = MakeGazeStation(scenario, meshcat=meshcat)
-    simulator = Simulator(station.diagram)
+    station, simulator = StartTrial(scenario, meshcat=meshcat, live=live)
     duration = scenario.task.seconds_per_trial
-    if meshcat is not None:   # before Initialize: its publish is frame 0
-        meshcat.StartRecording(
-            frames_per_second=scenario.replay.frames_per_second,
-            set_visualizations_while_recording=live)
-    simulator.Initialize()
     clock = EventClock(simulator)
     time = 0.0
     while time < duration:
@@ -135,5 +176,5 @@ def WriteDiagramSvg(station: GazeStation, path: Path) -> bool:
         svg = graph.create_svg()
     except FileNotFoundError:
         return False
-    Path(path).write_bytes(svg)
+    write_whole(path, svg)
     return True

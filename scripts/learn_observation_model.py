@@ -32,6 +32,7 @@ from gazedrake.perception.observation_learning import draw_figure, fit, metadata
 from gazedrake.perception.triangulation import NoiseModel
 from gazedrake.scenario import (
     CAMERA_FOV_Y_DEG,
+    MAX_OBSERVATION_NOISE,
     RepositoryPath,
     Scenario,
     ScenarioError,
@@ -47,11 +48,6 @@ own is printed (6 from a single image and 240 from 10,000 points with the
 projection detector, seed 0; the committed rendered model, from 260,008
 points, has 262). 10 million
 take about 2.5 hours on one worker (150,000 took 134 s)."""
-
-MAX_OBSERVATION_NOISE = 10.0
-"""``--observation-noise`` at most ten times the default noise: the
-centroid noise then reaches 200 px at the image corner, most of a
-320-pixel image."""
 
 
 def _scenario(args) -> Scenario:

@@ -100,16 +100,17 @@ from gazedrake.experiment.statistics import family_tests
 from gazedrake.output_files import FolderLock, FolderLocked, write_whole
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
-    GRASP_SENSITIVITY_RANGE,
     MAX_TRIAL_SECONDS,
     REPOSITORY_ROOT,
     LoadScenario,
     RepositoryPath,
     ScenarioError,
     ScenarioToYaml,
+    field_range,
     learn_model_command,
     learnt_setting,
 )
+from gazedrake.trial import CheckScenarioRuns
 
 RESULT_STUDIES = ("fig5", "map", "hand_eye")
 """The studies whose small result files go to --results."""
@@ -177,7 +178,7 @@ def _parser():
                         help="strategies of a sweep or map (default reward "
                         "random round_robin), or a subset of fig5's")
     parser.add_argument("--sensitivities", nargs="+",
-                        type=bounded(float, *GRASP_SENSITIVITY_RANGE),
+                        type=bounded(float, *field_range("task.grasp_sensitivity")[:2]),
                         metavar="M", help="grasp sensitivities in m "
                         "(default: 0.01 0.02 for paper, 0.01 for sweeps; "
                         "the range of task.grasp_sensitivity)")
@@ -388,14 +389,13 @@ def run_study(study, args, base_yaml, output: Path):
     """Runs one study into ``output``; returns its report and rows."""
     write_whole(output / "base_scenario.yaml", base_yaml)
     specs = _specs(study, args, base_yaml)
-    where = (f"{args.workers} workers" if args.scheduler is None else
-             f"a Dask cluster of {args.workers} workers"
+    workers = min(args.workers, len(specs))   # the runner starts no more
+    where = (f"{workers} workers" if args.scheduler is None else
+             f"a Dask cluster of {workers} workers"
              if args.scheduler == "local" else f"Dask at {args.scheduler}")
     print(f"{study}: {len(specs)} trials of {args.duration:g} s on "
           f"{where} -> {output}", flush=True)
     start = time.perf_counter()
-    where = where.replace(f"{args.workers} workers",
-                          f"{min(args.workers, len(specs))} workers")
     rows = ex.run_trials(specs, base_yaml, workers=args.workers,
                          progress=not args.no_progress,
                          csv_path=output / "results.csv",
@@ -467,7 +467,10 @@ def report_only(args) -> int:
 
 def _check_scenarios(specs, base_yaml):
     """Builds the Scenario of every distinct set of overrides, so that a
-    bad level or override stops the study before any trial runs."""
+    bad level or override stops the study before any trial runs. (The
+    geometry the arms must reach and the diagram's build are checked on
+    the base scenario: no study changes the workspace or the camera's
+    kind.)"""
     seen = set()
     for spec in specs:
         if (spec.strategy, spec.sensitivity, spec.overrides) not in seen:
@@ -499,10 +502,10 @@ def _main(argv) -> int:
     if args.report_only:
         return report_only(args)
     try:
-        base_yaml = ScenarioToYaml(LoadScenario(filename=args.scenario,
-                                                data=args.overrides))
+        base = LoadScenario(filename=args.scenario, data=args.overrides)
     except ScenarioError as error:
         return _fail(error)
+    base_yaml = ScenarioToYaml(base)
     chosen = STUDIES if args.study == "all" else (args.study,)
     try:
         specs = [s for study in chosen for s in _specs(study, args, base_yaml)]
@@ -515,6 +518,7 @@ def _main(argv) -> int:
                 for path, setting in missing.items())
                 + ": learn them with the same command and --learn-models")
         _check_scenarios(specs, base_yaml)
+        CheckScenarioRuns(base)
     except ScenarioError as error:
         return _fail(error)
     outputs = {study: _output_folder(study, args) for study in chosen}

@@ -10,7 +10,10 @@ of the robot, objects, containers, gaze and beliefs), trial_log.jsonl (every
 event, one JSON object a line, between a header with the scenario and a
 closing summary) and diagram.svg (the block diagram). Prints a short
 summary. Every bad argument or scenario value ends in one line naming it
-and exit code 2, before anything is simulated.
+and exit code 2, before anything is simulated: beyond each field's range,
+--check and the start of a run check that both palms reach every goal of
+the task palm-down (IK) and that the diagram builds and takes its first
+update.
 
 Exit codes: 0 done; 2 a bad argument or scenario value (one line); 3 an
 internal error (a bug: a traceback, then one line); 4 an output could not
@@ -64,8 +67,9 @@ def _arguments(argv):
     parser.add_argument("--no-replay", action="store_true",
                         help="skip the Meshcat replay (faster)")
     parser.add_argument("--check", action="store_true",
-                        help="check the arguments and the scenario, then "
-                        "exit without simulating")
+                        help="check the arguments and the scenario (the "
+                        "arms' reach included), build the diagram and take "
+                        "its first update, then exit without simulating")
     return parser.parse_args(argv)
 
 
@@ -156,7 +160,9 @@ def _run(args, scenario):
     from tqdm import tqdm
 
     from gazedrake.trial import RunTrial, WriteDiagramSvg
+    from gazedrake.workspace_reach import CheckWorkspaceReach
 
+    CheckWorkspaceReach(scenario)
     meshcat = None
     if not args.no_replay or args.meshcat:
         from pydrake.geometry import Meshcat, MeshcatParams
@@ -202,13 +208,16 @@ def _main(argv) -> int:
         scenario = _scenario(args)
         _check_arguments(args)
         _check_output(args.output)
+        if args.check:
+            from gazedrake.trial import CheckScenarioRuns
+            CheckScenarioRuns(scenario)
+            print("scenario and arguments are valid; the diagram builds and "
+                  "takes its first update")
+            return 0
+        _run(args, scenario)
     except ScenarioError as error:
-        print(f"error: {error}", file=sys.stderr)
+        print(f"simulate.py: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    if args.check:
-        print("scenario and arguments are valid")
-        return 0
-    _run(args, scenario)
     return 0
 
 

@@ -23,6 +23,61 @@ OUT = "{out}"
 STUDY = ["--trials", "1", "--duration", "2", "--workers", "1",
          "--no-progress", "--no-logs", "--output", OUT]
 
+ALIAS_BOMB = ("arms: {option_mean_durations: [&a [1, 1, 1, 1, 1, 1, 1, 1, 1, 1], "
+              + ", ".join(f"&{b} [{', '.join([f'*{a}'] * 10)}]" for a, b in zip("abcdefgh", "bcdefghi"))
+              + "]}")
+"""Nine nested lists of ten aliases each: 10^9 numbers once expanded."""
+
+SCENARIO_REFUSED = [
+    # (--set text, the field named): the scenario as a whole, beyond
+    # tests/test_bad_input.py's single fields
+    # the YAML path
+    ("base: &b {grasp_sensitivity: 0.02}\ntask: {<<: *b}", "task (line 2): merge key <<"),
+    ("task: !!python/object/apply:os.system ['echo hello']", "task (line 1): tag !!python/object/apply"),
+    ("task: {grasp_sensitivity: !!python/name:os.getpid ''}", "task.grasp_sensitivity (line 1): tag"),
+    ("task: {grasp_sensitivity: " + "[" * 5000 + "]" * 5000 + "}",
+     "task.grasp_sensitivity (line 1): nested deeper than 16"),
+    (ALIAS_BOMB, "arms.option_mean_durations (line 1): expands to more than 10,000 values"),
+    ("task: &a {grasp_sensitivity: *a}", "task.grasp_sensitivity (line 1): alias *a"),
+    ("arms: {option_mean_durations: [" + ", ".join(["1"] * 5000) + "]}",
+     "arms.option_mean_durations needs 5 values"),
+    ("camera: {name: " + "x" * 100_000 + "}", "camera.name must be 1 to 64"),
+    # what building the diagram refused
+    ("camera: {name: ''}", "camera.name"),
+    ("camera: {renderer_class: RenderEngineNone}", "camera.renderer_class"),
+    ("camera: {renderer_class: RenderEngineGl}", "camera.renderer_class"),
+    ("camera: {clipping_far: 0.05}", "camera.clipping_far"),
+    ("camera: {z_far: 20.0}", "camera.z_near"),
+    ("perception: {diffusion_std: 10}", "perception.diffusion_std"),
+    # a task that cannot be done as declared
+    ("workspace: {container_xy: [0.24, 0.0]}", "workspace.container_xy [0.24, 0.0]: the container is "
+     "within 5 cm of the table's midline"),
+    ("workspace: {container_xy: [0.26, -0.1]}", "workspace.container_xy [0.26, -0.1]: the container "
+     "overlaps the right spawn region"),
+    ("workspace: {spawn_x: [0.36, 0.42]}", "workspace.spawn_x/spawn_y with arms.hover_offset: no "
+     "palm-down posture of the right arm"),
+    ("arms: {hover_offset: [0.0, -0.5, 0.06]}", "arms.hover_offset must be in [-0.1, 0.15] m"),
+    ("arms: {hover_offset: [0.0, -0.1, 0.14]}", "workspace.spawn_x/spawn_y with arms.hover_offset"),
+    ("arms: {hover_offset: [0.0, -0.05, 0.02]}", "arms.hover_offset is 0.02 m up, below arms.grasp_height"),
+    ("arms: {release_height: 3}", "arms.release_height must be in [0.04, 0.3] m"),
+    ("arms: {release_height: 0.3}", "workspace.container_xy with arms.release_height"),
+    ("arms: {reach_error_std: 1}", "arms.reach_error_std must be in [0, 0.01] m"),
+    ("table: {top_height: 0.03}", "workspace.rest_xy with arms.release_height"),
+    # physical ranges
+    ("replay: {frames_per_second: 1.0e-300}", "replay.frames_per_second must be in [0.1, 100]"),
+    ("arms: {option_mean_durations: [2.65, 2.95, 3.25, 2.87, 1.0e6]}", "arms.option_mean_durations"),
+    ("arms: {duration_spread: 5}", "arms.duration_spread"),
+    ("arms: {grasp_height: 1}", "arms.grasp_height"),
+    ("gaze: {neck_time: 1.0e-9}", "gaze.neck_time"),
+    ("arbiter: {fixed_decision_time: 1.0e9}", "arbiter.fixed_decision_time"),
+    ("arbiter: {n_imaginary_observations: 1000000}", "arbiter.n_imaginary_observations"),
+    ("perception: {observation_noise: 1.0e300}", "perception.observation_noise"),
+    ("perception: {unseen_interval: 1.0e-6}", "perception.unseen_interval"),
+    ("workspace: {min_object_spacing: 0.01}", "workspace.min_object_spacing"),
+    ("table: {centre_xy: [5.0, 0.0]}", "table.centre_xy must be in [-1, 1] m"),
+    ("perception: {n_particles: 2000000}", "perception.n_particles must be in [1, 1,000,000]"),
+]
+
 REFUSED = [
     # (script, arguments, exit code, fragment of the one line)
     ("run_experiment", ["--study", "paper", "--workers", "100000", "--output", OUT], 2, "--workers 100000"),
@@ -56,6 +111,15 @@ REFUSED = [
     ("simulate", ["--scenario", "{fifo}", "--check", "--output", OUT], 2, "not a regular file"),
     ("simulate", ["--set", "task: {grasp_sensitivity: 1.0e300}", "--check", "--output", OUT], 2,
      "task.grasp_sensitivity"),
+    ("run_experiment", ["--study", "paper", "--scenario", "{fifo}", *STUDY], 2, "not a regular file"),
+    *[("simulate", ["--set", text, "--check", "--output", OUT], 2, fragment)
+      for text, fragment in SCENARIO_REFUSED],
+    ("simulate", ["--set", "camera: {name: " + "x" * 2_000_000 + "}", "--check", "--output", OUT],
+     2, "override is larger than 1 MB"),
+    ("run_experiment", ["--study", "paper", "--set", "arms: {release_height: 3}", *STUDY], 2,
+     "arms.release_height"),
+    ("run_experiment", ["--study", "paper", "--set", "workspace: {spawn_x: [0.36, 0.42]}", *STUDY],
+     2, "workspace.spawn_x/spawn_y with arms.hover_offset"),
 ]
 
 
@@ -74,7 +138,7 @@ def _written(folder):
 
 
 @pytest.mark.parametrize("script, argv, code, fragment", REFUSED,
-                         ids=[f"{s} {' '.join(a)}" for s, a, _, _ in REFUSED])
+                         ids=[f"{s} {' '.join(a)[:80]}" for s, a, _, _ in REFUSED])
 def test_a_refused_input_is_one_line_naming_it_and_nothing_written(
         tmp_path, capsys, script, argv, code, fragment):
     fifo = tmp_path / "fifo.yaml"
@@ -82,9 +146,10 @@ def test_a_refused_input_is_one_line_naming_it_and_nothing_written(
     out = tmp_path / "out"
     argv = [a.replace("{out}", str(out)).replace("{fifo}", str(fifo)) for a in argv]
     got, lines = _run(script, argv, capsys)
-    assert got == code, lines
-    assert len(lines) == 1, lines
+    assert got == code, lines[:3]
+    assert len(lines) == 1, lines[:3]
     assert fragment in lines[0], lines
+    assert len(lines[0]) < 400   # never an unbounded value
     assert _written(out) == []
 
 
@@ -280,3 +345,75 @@ def test_help_gives_every_exit_code(script, capsys):
         SCRIPTS[script].main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "3 an internal error" in text and "4 " in text and "2 a bad argument" in text
+
+
+# --- every number of the scenario has a physical range ---------------------
+
+OTHERWISE_BOUNDED = {
+    "task.initial_objects": "[0, task.max_objects]",
+    "task.max_objects": "the memory a trial would need",
+    "workspace.spawn_x": "on the table and reached palm-down",
+    "workspace.spawn_y": "on the table and reached palm-down",
+    "workspace.container_xy": "on the table, off the midline, clear of the spawn regions",
+    "workspace.rest_xy": "on the table and reached palm-down",
+    "workspace.min_object_spacing": "an object's diameter to the spawn region's diagonal",
+}
+"""The numbers whose bounds depend on other fields, checked by their own
+checks (``ValidateScenario``, ``CheckWorkspaceReach``)."""
+
+
+def _field_docstrings() -> dict:
+    """(class name, field name) -> the docstring written under the field in
+    gazedrake/scenario.py."""
+    import ast
+    import inspect
+
+    from gazedrake import scenario
+    found = {}
+    for node in ast.parse(inspect.getsource(scenario)).body:
+        if isinstance(node, ast.ClassDef):
+            for field, after in zip(node.body, node.body[1:]):
+                if (isinstance(field, ast.AnnAssign) and isinstance(after, ast.Expr)
+                        and isinstance(after.value, ast.Constant)):
+                    found[node.name, field.target.id] = after.value.value
+    return found
+
+
+def _number_fields():
+    """(dotted name, config class, field) of every number of the Scenario's
+    own sections."""
+    import dataclasses as dc
+
+    from gazedrake.scenario import Scenario
+    for section in dc.fields(Scenario):
+        if dc.is_dataclass(section.type):
+            for field in dc.fields(section.type):
+                if field.type in (int, float, list[float]):
+                    yield f"{section.name}.{field.name}", section.type, field
+
+
+def test_every_number_of_the_scenario_has_a_range_and_its_reason():
+    docstrings = _field_docstrings()
+    unbounded = []
+    for name, config, field in _number_fields():
+        if name in OTHERWISE_BOUNDED:
+            continue
+        if "range" not in field.metadata or "Range" not in docstrings[config.__name__, field.name]:
+            unbounded.append(name)
+    assert unbounded == []
+
+
+def test_every_range_is_enforced():
+    from gazedrake.scenario import Scenario, ScenarioError, ValidateScenario
+    for name, _, field in _number_fields():
+        if "range" not in field.metadata:
+            continue
+        low, high, _ = field.metadata["range"]
+        for bad in (high * 2 + 1, low - 1 if low <= 0 else low / 2):
+            scenario = Scenario()
+            section, attribute = name.split(".")
+            value = getattr(getattr(scenario, section), attribute)
+            bad = type(low)(bad) if not isinstance(value, list) else [bad] * len(value)
+            setattr(getattr(scenario, section), attribute, bad)
+            with pytest.raises(ScenarioError, match=name.replace(".", r"\.")):
+                ValidateScenario(scenario, check_files=False)

@@ -7,6 +7,7 @@ import numpy as np
 
 from gazedrake.experiment.specs import ORACLE_CONDITION
 from gazedrake.experiment.statistics import condition_order, level_order
+from gazedrake.output_files import save_whole
 
 
 def _pyplot():
@@ -98,7 +99,7 @@ def paper_figure(stats, tests, title: str):
 def plot_paper(stats, tests, path: Path, title: str):
     """Writes ``paper_figure(...)`` to ``path`` (PNG)."""
     fig = paper_figure(stats, tests, title)
-    fig.savefig(path, dpi=150)
+    save_whole(path, lambda temporary: fig.savefig(temporary, dpi=150))
     _pyplot().close(fig)
 
 
@@ -142,7 +143,7 @@ def plot_sweep(stats, path: Path, xlabel: str, title: str):
     axes[0][0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    save_whole(path, lambda temporary: fig.savefig(temporary, dpi=150))
     plt.close(fig)
 
 
@@ -232,5 +233,5 @@ def _map_panel(ax, grid, noise, baseline, fovs, sensitivities, limit,
 def plot_map(cells, path: Path, title: str):
     """Writes ``map_figure(...)`` to ``path`` (PNG)."""
     fig = map_figure(cells, title)
-    fig.savefig(path, dpi=150)
+    save_whole(path, lambda temporary: fig.savefig(temporary, dpi=150))
     _pyplot().close(fig)

@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gazedrake.output_files import save_whole
+
 FOVEAL_RADIUS_PX = 6.0
 """A blob whose centroid lies within this many pixels of the principal
 point is foveated: 1 degree, the radius of the central fovea people fixate
@@ -347,5 +349,5 @@ def plot_hand_eye(reaches_by_label: dict, path: Path, title: str):
     """Writes ``hand_eye_figure(...)`` to ``path`` (PNG)."""
     import matplotlib.pyplot as plt
     fig = hand_eye_figure(reaches_by_label, title)
-    fig.savefig(path, dpi=150)
+    save_whole(path, lambda temporary: fig.savefig(temporary, dpi=150))
     plt.close(fig)

@@ -3,11 +3,10 @@ tests of each focal strategy against the other conditions (raw p and the
 Holm-corrected p over the study's family, ``statistics.family_tests``),
 and the errors."""
 
-from pathlib import Path
-
 import numpy as np
 
 from gazedrake.experiment.statistics import COPIED_FROM, condition_stats, family_tests, ok_rows
+from gazedrake.output_files import write_whole
 
 
 def _number(value, digits=2):
@@ -160,5 +159,5 @@ def markdown_report(rows, title: str = "Objects placed",
 def write_markdown(rows, path, **kwargs) -> str:
     """Writes ``markdown_report(rows, **kwargs)`` to ``path``; returns it."""
     text = markdown_report(rows, **kwargs)
-    Path(path).write_text(text)
+    write_whole(path, text)
     return text

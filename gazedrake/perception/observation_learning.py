@@ -40,6 +40,7 @@ import numpy as np
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
+from gazedrake.output_files import save_whole
 from gazedrake.perception.detection import detect_entities
 from gazedrake.perception.observation_model import FEATURE_NAMES, LearntSetting, ObservationModel, spherical_features
 from gazedrake.perception.projection import project_entities
@@ -443,7 +444,7 @@ def draw_figure(model: ObservationModel, data: SweepData, scenario,
     _draw_eccentricity(axes[3], data)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120, bbox_inches="tight")
+    save_whole(path, lambda temporary: fig.savefig(temporary, dpi=120, bbox_inches="tight"))
     plt.close(fig)
 
 
