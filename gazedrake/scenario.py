@@ -873,6 +873,9 @@ MAX_YAML_VALUES = 10_000
 its uses: every field written out is about 100 values. Aliases that expand
 to more (an alias bomb) are refused before anything is built."""
 
+YAML_TAG_PREFIX = "tag:yaml.org,2002:"
+"""How PyYAML spells YAML's own tags (``!!str`` is ``tag:yaml.org,2002:str``)."""
+
 _PLAIN_TAG = re.compile(r"^!\w+$|^tag:yaml\.org,2002:(str|int|float|bool|"
                         r"null|map|seq)$")
 """The tags a scenario may carry: Drake's variant tags (``!FovDegrees``)
@@ -881,7 +884,7 @@ and YAML's plain types (``!!str``); not ``!!python/...`` or ``!!merge``."""
 
 @dc.dataclass
 class _OpenNode:
-    """A collection being read by ``_check_yaml_shape``."""
+    """A collection being read by ``_YamlShape``."""
 
     anchor: str | None
     is_mapping: bool
@@ -891,73 +894,83 @@ class _OpenNode:
     """A mapping's key whose value is being read (None between values)."""
 
 
-def _check_yaml_shape(text: str):
-    """Refuses in one line naming the field what the YAML parser would turn
-    into an unbounded or foreign value: a tag other than ``_PLAIN_TAG``, a
-    merge key, nesting deeper than ``MAX_YAML_DEPTH``, a recursive alias,
-    and more than ``MAX_YAML_VALUES`` values once aliases are expanded.
-    Reads the event stream, which builds nothing."""
-    anchor_values, open_nodes = {}, []
+class _YamlShape:
+    """Reads a scenario text's YAML events, which builds nothing, and
+    refuses in one line naming the field and line what the YAML loader
+    would turn into a foreign or unbounded value: a tag other than
+    ``_PLAIN_TAG``, a merge key, nesting deeper than ``MAX_YAML_DEPTH``, a
+    recursive alias, and more than ``MAX_YAML_VALUES`` values once aliases
+    are expanded."""
 
-    def where(line):
-        keys = [node.key for node in open_nodes if node.key is not None]
+    def __init__(self):
+        self.anchor_values, self.open_nodes = {}, []
+
+    def check(self, text: str):
+        for event in yaml.parse(text, Loader=_ScenarioYamlLoader):
+            self._read(event, event.start_mark.line + 1)
+
+    def _where(self, line) -> str:
+        keys = [node.key for node in self.open_nodes if node.key is not None]
         return f"{'.'.join(keys) or 'scenario'} (line {line})"
 
-    for event in yaml.parse(text, Loader=_ScenarioYamlLoader):
-        line = event.start_mark.line + 1
-        parent = open_nodes[-1] if open_nodes else None
-        if (parent is not None and parent.is_mapping and parent.key is None
-                and not isinstance(event, yaml.CollectionEndEvent)):
-            if not isinstance(event, yaml.ScalarEvent):
-                raise ScenarioError(f"{where(line)}: a key must be a plain "
-                                    "name")
-            if event.value == "<<" and event.implicit[0]:
-                raise ScenarioError(f"{where(line)}: merge key << is not "
-                                    "supported: write the fields out")
-            parent.key = _cut(event.value, 40)
-            continue   # a key: its value comes next
+    def _fail(self, line, problem):
+        raise ScenarioError(f"{self._where(line)}: {problem}")
+
+    def _read(self, event, line):
         tag = getattr(event, "tag", None)
         if tag is not None and not _PLAIN_TAG.match(tag):
-            shown = _cut(tag.replace("tag:yaml.org,2002:", "!!"))
-            raise ScenarioError(f"{where(line)}: tag {shown} is not "
-                                "allowed: a scenario holds plain values and "
-                                "Drake's tags such as !FovDegrees")
+            self._fail(line, f"tag {_cut(tag.replace(YAML_TAG_PREFIX, '!!'))}"
+                       " is not allowed: a scenario holds plain values and "
+                       "Drake's tags such as !FovDegrees")
+        parent = self.open_nodes[-1] if self.open_nodes else None
+        if (parent is not None and parent.is_mapping and parent.key is None
+                and not isinstance(event, yaml.CollectionEndEvent)):
+            self._read_key(event, parent, line)
+            return
         if isinstance(event, yaml.CollectionStartEvent):
-            open_nodes.append(_OpenNode(
+            self.open_nodes.append(_OpenNode(
                 event.anchor, isinstance(event, yaml.MappingStartEvent)))
-            if len(open_nodes) > MAX_YAML_DEPTH:
-                raise ScenarioError(f"{where(line)}: nested deeper than "
-                                    f"{MAX_YAML_DEPTH} levels")
-            continue
-        if isinstance(event, yaml.CollectionEndEvent):
-            node = open_nodes.pop()
-            anchor, values = node.anchor, node.values
-            parent = open_nodes[-1] if open_nodes else None
+            if len(self.open_nodes) > MAX_YAML_DEPTH:
+                self._fail(line, f"nested deeper than {MAX_YAML_DEPTH} "
+                           "levels")
+        elif isinstance(event, yaml.CollectionEndEvent):
+            node = self.open_nodes.pop()
+            self._add_value(node.anchor, node.values, line)
         elif isinstance(event, yaml.AliasEvent):
-            anchor, values = None, anchor_values.get(event.anchor)
+            values = self.anchor_values.get(event.anchor)
             if values is None:
-                raise ScenarioError(f"{where(line)}: alias "
-                                    f"*{_cut(event.anchor)} refers to no "
-                                    "anchor before it (or to its own value)")
+                self._fail(line, f"alias *{_cut(event.anchor)} refers to no "
+                           "anchor before it (or to its own value)")
+            self._add_value(None, values, line)
         elif isinstance(event, yaml.ScalarEvent):
-            anchor, values = event.anchor, 1
-        else:
-            continue
+            self._add_value(event.anchor, 1, line)
+
+    def _read_key(self, event, mapping, line):
+        if not isinstance(event, yaml.ScalarEvent):
+            self._fail(line, "a key must be a plain name")
+        if event.value == "<<" and event.implicit[0]:
+            self._fail(line, "merge key << is not supported: write the "
+                       "fields out")
+        mapping.key = _cut(event.value, 40)
+
+    def _add_value(self, anchor, values, line):
+        """A finished value: remembered under its anchor, counted in its
+        parent, whose key it closes."""
         if anchor is not None:
-            anchor_values[anchor] = values
-        if parent is not None:
+            self.anchor_values[anchor] = values
+        if self.open_nodes:
+            parent = self.open_nodes[-1]
             parent.values += values
             if parent.values > MAX_YAML_VALUES:
-                raise ScenarioError(f"{where(line)}: expands to more than "
-                                    f"{MAX_YAML_VALUES:,} values (aliases "
-                                    "counted at each use)")
+                self._fail(line, f"expands to more than {MAX_YAML_VALUES:,} "
+                           "values (aliases counted at each use)")
             parent.key = None
 
 
 def _parse_yaml(text: str, label: str) -> dict:
     """The raw mapping of a scenario text; one-line errors."""
     try:
-        _check_yaml_shape(text)
+        _YamlShape().check(text)
         raw = yaml.load(text, Loader=_ScenarioYamlLoader)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark
