@@ -1,6 +1,6 @@
 # The paper's set-up (section III): 5-minute trials, 2 cm grasp sensitivity,
 # a new object every 60 s and after every placement. Every field not named
-# here takes its default from gazedrake/scenario.py, which reproduces the
+# here takes its default from gazedrake/scenario/schema.py, which reproduces the
 # paper; this file names the numbers the experiments vary.
 random_seed: 0
 task:

@@ -364,13 +364,13 @@ checks (``ValidateScenario``, ``CheckWorkspaceReach``)."""
 
 def _field_docstrings() -> dict:
     """(class name, field name) -> the docstring written under the field in
-    gazedrake/scenario.py."""
+    gazedrake/scenario/schema.py."""
     import ast
     import inspect
 
-    from gazedrake import scenario
+    from gazedrake.scenario import schema
     found = {}
-    for node in ast.parse(inspect.getsource(scenario)).body:
+    for node in ast.parse(inspect.getsource(schema)).body:
         if isinstance(node, ast.ClassDef):
             for field, after in zip(node.body, node.body[1:]):
                 if (isinstance(field, ast.AnnAssign) and isinstance(after, ast.Expr)

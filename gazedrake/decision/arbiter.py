@@ -19,6 +19,8 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
+from gazedrake.decision.decision_inputs import DecisionInputs
+from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
@@ -27,10 +29,6 @@ from gazedrake.perception.beliefs import BeliefSet
 from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.robot import gaze_geometry
 from gazedrake.task_model import OBJECT_ENTITY_START, SIDES
-
-DECISION_TIME_MODES = ("measured", "fixed", "zero", "paper")
-"""What a decision costs on the simulator clock (see the module
-docstring)."""
 
 FIXATION_TARGETS = ("container", "object", "search point")
 """What a decided fixation is for, as the summary counts them."""
@@ -66,30 +64,6 @@ class ArbiterState(Immutable):
         """Decisions per kind of target, the kinds that occurred."""
         return {kind: count for kind, count in
                 zip(FIXATION_TARGETS, self.target_counts) if count}
-
-
-@dc.dataclass(frozen=True)
-class DecisionInputs:
-    """What a strategy may look at."""
-
-    time: float
-    decision_count: int
-    beliefs: BeliefSet
-    arms: dict
-    """Side -> the arm's ``ArmOutlook`` (its next decision)."""
-
-    gaze: GazeState
-    eye_position: np.ndarray
-    """The right eye's position at the fixation just read."""
-
-    spawn_unseen: dict
-    """Side -> (K,) objects expected to have appeared since each of that
-    side's spawn cells was last in view: the robot knows the task's rule
-    (the initial objects, one every spawn period, one after each of its
-    placements)."""
-
-    last_visited: int = -1
-    """The loop key of the last decided fixation (``ArbiterState``)."""
 
 
 class GazeArbiter(LeafSystem):

@@ -18,7 +18,7 @@ import dataclasses as dc
 
 import numpy as np
 
-from gazedrake.decision.arbiter import DecisionInputs
+from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.gaze_strategies import STRATEGIES, GazeChoice, GazeProblem
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import SIDES
