@@ -67,7 +67,7 @@ SCENARIO_REFUSED = [
     ("replay: {frames_per_second: 1.0e-300}", "replay.frames_per_second must be in [0.1, 100]"),
     ("arms: {option_mean_durations: [2.65, 2.95, 3.25, 2.87, 1.0e6]}", "arms.option_mean_durations"),
     ("arms: {duration_spread: 5}", "arms.duration_spread"),
-    ("arms: {grasp_height: 1}", "arms.grasp_height"),
+    ("arms: {grasp_height: 1}", "arms.grasp_height must be in [0.02, 0.1] m"),
     ("gaze: {neck_time: 1.0e-9}", "gaze.neck_time"),
     ("arbiter: {fixed_decision_time: 1.0e9}", "arbiter.fixed_decision_time"),
     ("arbiter: {n_imaginary_observations: 1000000}", "arbiter.n_imaginary_observations"),

@@ -91,13 +91,18 @@ def _check_task(scenario):
                             f"{task.initial_objects}")
 
 
-def _check_arms(scenario):
-    """The arms' lists have their lengths, and the hover is above the grasp
-    (graspObject moves down onto the object); the ranges are the fields'
-    (``_check_field_ranges``)."""
+def _check_arm_lists(scenario):
+    """The arms' lists have their lengths (their items' ranges are the
+    fields', ``_check_field_ranges``)."""
     arms = scenario.arms
     _check_vector("arms.option_mean_durations", arms.option_mean_durations, 5)
     _check_vector("arms.hover_offset", arms.hover_offset, 3)
+
+
+def _check_hover(scenario):
+    """The hover is above the grasp: graspObject moves down onto the
+    object."""
+    arms = scenario.arms
     if not arms.hover_offset[2] >= arms.grasp_height:
         raise ScenarioError(
             f"arms.hover_offset is {arms.hover_offset[2]:g} m up, below "
@@ -344,8 +349,9 @@ def ValidateScenario(scenario: Scenario, *, check_files=True) -> Scenario:
     if not 0 <= scenario.random_seed < 2**63:
         raise ScenarioError("random_seed must be in [0, 2**63), got "
                             f"{scenario.random_seed}")
-    _check_arms(scenario)
+    _check_arm_lists(scenario)
     _check_field_ranges(scenario)
+    _check_hover(scenario)
     _check_task(scenario)
     _check_decisions(scenario)
     _check_perception(scenario)
