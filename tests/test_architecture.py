@@ -7,8 +7,12 @@ Units on one floor stand side by side: neither refers to the other. A
 reference is read with ``ast`` from the source, wherever it is (also
 inside a function): an ``import``, a ``from ... import`` (relative ones
 resolved), an ``importlib.import_module`` of a literal or an f-string's
-literal start, and a call given the path or file name of a script (how
-code runs a script by path).
+literal start (one it cannot resolve fails), and any string that is the
+path or file name of a script (how code runs a script by path, also when
+it builds the command in one place and runs it in another). The test
+fails on any reference up a floor or sideways, loop or not, but the one
+in ``COMMANDS_NAMED_BELOW``; the tests after it inject such references
+into real modules and check that they fail.
 """
 
 import ast
@@ -51,6 +55,16 @@ stands for every module in it; a script is named by its path. The
 README's "Floors" draws this table."""
 
 FLOOR_OF = {unit: level for level, units in enumerate(FLOORS) for unit in units}
+
+COMMANDS_NAMED_BELOW = {("scenario", "scripts/learn_observation_model.py")}
+"""The one reference up the floors the table allows, and only because it
+is the text of a command, not an import: the scenario's error for an
+observation model learnt for another sensor names the command that learns
+the right one (``scenario.learn_model_command``, which
+``run_experiment.py --learn-models`` also runs). tests/test_model_setting.py
+and tests/test_experiment_studies.py keep that command true."""
+
+UNREADABLE = "a dynamic import whose module the test cannot read"
 
 
 def _script_units() -> set[str]:
@@ -95,45 +109,42 @@ def _resolved(node: ast.ImportFrom, relative: str) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
-def _literal_start(node) -> str | None:
-    """A string literal, or the literal start of an f-string."""
-    if isinstance(node, ast.Constant) and isinstance(node.value, str):
-        return node.value
-    if isinstance(node, ast.JoinedStr) and node.values and isinstance(node.values[0], ast.Constant):
-        return node.values[0].value.rstrip(".")
-    return None
-
-
 def _dynamic_import(node: ast.Call) -> str | None:
     """The module an ``importlib.import_module(...)`` or ``__import__(...)``
-    call names, as far as its text is literal."""
+    call names: a literal, the complete dotted part of an f-string's
+    literal start (f"gazedrake.benchmarks.{area}" -> gazedrake.benchmarks),
+    or UNREADABLE when that could be any unit of ours; None for any other
+    call."""
     name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
-    if name in ("import_module", "__import__") and node.args:
-        return _literal_start(node.args[0])
+    if name not in ("import_module", "__import__"):
+        return None
+    argument = node.args[0] if node.args else None
+    if isinstance(argument, ast.Constant) and isinstance(argument.value, str):
+        return argument.value
+    start = ""
+    if isinstance(argument, ast.JoinedStr) and argument.values and isinstance(argument.values[0], ast.Constant):
+        start = argument.values[0].value
+    complete = start.rpartition(".")[0]
+    if complete.split(".")[0] != "gazedrake" and not "gazedrake.".startswith(start):
+        return complete   # not ours, whatever follows
+    return complete if "." in complete else UNREADABLE
+
+
+def _script_named(text: str, scripts: set[str]) -> str | None:
+    """The script a string is the path or file name of ("simulate.py",
+    "scripts/simulate.py"), or None."""
+    path = Path(text)
+    if path.parent.as_posix() in (".", "scripts") and f"scripts/{path.name}" in scripts:
+        return f"scripts/{path.name}"
     return None
-
-
-def _scripts_run(node: ast.Call, scripts: set[str]) -> set[str]:
-    """The scripts a call is given by path or file name, directly or in a
-    list or tuple of its arguments."""
-    found = set()
-    arguments = [*node.args, *(k.value for k in node.keywords)]
-    for argument in arguments:
-        items = argument.elts if isinstance(argument, (ast.List, ast.Tuple)) else [argument]
-        for item in items:
-            text = _literal_start(item)
-            if text is None:
-                continue
-            path = Path(text)
-            if path.parent.as_posix() in (".", "scripts") and f"scripts/{path.name}" in scripts:
-                found.add(f"scripts/{path.name}")
-    return found
 
 
 def references(relative: str, source: str, scripts: set[str] | None = None) -> set[str]:
     """The units that the file at ``relative`` (its path in the repository)
-    with text ``source`` refers to: gazedrake units it imports and scripts
-    it runs by path (see the module docstring)."""
+    with text ``source`` refers to: the gazedrake units it imports, the
+    scripts whose path or file name it holds as a string (wherever: a
+    command is often built in one place and run in another), and
+    UNREADABLE for a dynamic import it cannot resolve."""
     scripts = _script_units() if scripts is None else scripts
     modules, units = set(), set()
     for node in ast.walk(ast.parse(source)):
@@ -144,16 +155,20 @@ def references(relative: str, source: str, scripts: set[str] | None = None) -> s
             modules.add(module)
             # "from gazedrake import trial" imports gazedrake.trial
             modules |= {f"{module}.{alias.name}" for alias in node.names}
-        elif isinstance(node, ast.Call):
-            if (module := _dynamic_import(node)) is not None:
-                modules.add(module)
-            units |= _scripts_run(node, scripts)
+        elif isinstance(node, ast.Call) and (module := _dynamic_import(node)) is not None:
+            if module == UNREADABLE:
+                units.add(UNREADABLE)
+            modules.add(module)
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            if (script := _script_named(node.value, scripts)) is not None:
+                units.add(script)
     return units | {_package_unit(m) for m in modules if m.split(".")[0] == "gazedrake"}
 
 
 def upward_references(relative: str, source: str, scripts: set[str] | None = None) -> list[str]:
     """Every reference of the file that points up a floor, sideways on its
-    floor, or to a unit on no floor, as "unit (floor n)" texts."""
+    floor, to a unit on no floor, or that cannot be read, as texts (the
+    COMMANDS_NAMED_BELOW pass)."""
     here = unit_of_file(relative)
     floor = FLOOR_OF.get(here)
     if floor is None:
@@ -161,7 +176,11 @@ def upward_references(relative: str, source: str, scripts: set[str] | None = Non
     bad = []
     for unit in sorted(references(relative, source, scripts) - {here}):
         level = FLOOR_OF.get(unit)
-        if level is None or level >= floor:
+        if (here, unit) in COMMANDS_NAMED_BELOW:
+            continue
+        if level is None:
+            bad.append(f"{unit} (on no floor)")
+        elif level >= floor:
             bad.append(f"{unit} (floor {level}, {here} is on floor {floor})")
     return bad
 
@@ -175,48 +194,87 @@ def test_every_module_and_script_is_on_exactly_one_floor():
 
 
 @pytest.mark.parametrize("relative", sorted(_source_files()))
-def test_no_import_points_up_a_floor(relative):
+def test_no_reference_points_up_a_floor(relative):
     source = (REPOSITORY / relative).read_text()
     assert upward_references(relative, source) == []
 
 
-SCRIPTS_FOR_THE_CHECK = {"scripts/simulate.py", "scripts/benchmark.py"}
+def test_each_command_named_below_its_script_is_still_named():
+    """COMMANDS_NAMED_BELOW lists only references that exist, so it grows
+    no stale hole in the check."""
+    for unit, script in COMMANDS_NAMED_BELOW:
+        files = [relative for relative in _source_files() if unit_of_file(relative) == unit]
+        assert any(script in references(relative, (REPOSITORY / relative).read_text())
+                   for relative in files), (unit, script)
 
 
-@pytest.mark.parametrize("relative, source", [
-    ("gazedrake/perception/memory.py", "from gazedrake.trial_log import TrialLog\n"),
-    ("gazedrake/robot/arm.py", "def later():\n    import gazedrake.trial_log as log\n"),
-    ("gazedrake/robot/arm.py", "from ..decision import qmdp\n"),
-    ("gazedrake/decision/qmdp.py", "from . import arbiter\nfrom .. import scenario\n"),
-    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(f'gazedrake.experiment.{name}')\n"),
-    ("gazedrake/world/task.py", "from gazedrake.robot import gaze_geometry\n"),
-    ("gazedrake/trial.py", "import subprocess\nsubprocess.run([sys.executable, 'scripts/simulate.py'])\n"),
-    ("gazedrake/benchmarks/study.py", "timed('benchmark.py', '--only', 'trial')\n"),
-    ("gazedrake/new_module.py", "import numpy\n"),
+INJECTED = [
+    ("gazedrake/perception/beliefs.py", "from gazedrake.trial_log import TrialLog"),
+    ("gazedrake/robot/arm_ik.py", "def later():\n    import gazedrake.trial_log as log"),
+    ("gazedrake/robot/arm_ik.py", "from ..decision import qmdp"),
+    ("gazedrake/decision/qmdp.py", "from . import arbiter\nfrom .. import scenario"),
+    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(f'gazedrake.experiment.{name}')"),
+    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(f'gazedrake.{name}')"),
+    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(name)"),
+    ("gazedrake/world/task.py", "from gazedrake.robot import gaze_geometry"),
+    ("gazedrake/task_model.py", "from gazedrake.event_clock import EventClock"),
+    ("gazedrake/messages.py", "from gazedrake import log_records"),
+    ("gazedrake/trial.py", "import subprocess\nsubprocess.run([sys.executable, 'scripts/simulate.py'])"),
+    ("gazedrake/experiment/runner.py", "COMMAND = ['simulate.py', '--seed']"),
+    ("gazedrake/experiment/runner.py", "SCRIPT = REPOSITORY / 'scripts' / 'make_models.py'"),
+    ("gazedrake/benchmarks/study.py", "timed_script('benchmark.py', '--only', 'trial')"),
+    ("scripts/simulate.py", "from gazedrake.benchmarks import trial"),
+    ("scripts/simulate.py", "subprocess.run(['scripts/render_diagram.py', '--write'])"),
+    ("scripts/learn_policy.py", "runpy.run_path('scripts/learn_observation_model.py')"),
+]
+
+
+def test_the_injected_references_are_there_to_catch():
+    """Each injection below is into a real file, clean as it stands, so the
+    failure the next test sees is the injected line's."""
+    for relative, _ in INJECTED:
+        assert upward_references(relative, (REPOSITORY / relative).read_text()) == []
+
+
+@pytest.mark.parametrize("relative, injected", INJECTED)
+def test_the_floor_check_catches_an_injected_upward_sideways_or_unreadable_reference(relative, injected):
+    """Appended to a real module's text, each of these fails the floor
+    test: an import upward (also lazy, relative, or dynamic), sideways on
+    one floor, a dynamic import it cannot resolve, or a script's path
+    (run, or built into a command run elsewhere)."""
+    source = (REPOSITORY / relative).read_text() + "\n" + injected + "\n"
+    assert upward_references(relative, source) != []
+
+
+def test_the_floor_check_places_every_new_module():
+    assert upward_references("gazedrake/new_module.py", "import numpy\n") == ["new_module is on no floor"]
+    assert upward_references("scripts/new_script.py", "import numpy\n") == ["scripts/new_script.py is on no floor"]
+
+
+@pytest.mark.parametrize("relative, injected", [
+    ("gazedrake/perception/beliefs.py", "from gazedrake.task_model import SIDES\nfrom . import triangulation"),
+    ("gazedrake/benchmarks/study.py", "timed_script('simulate.py', '--duration', '1')"),
+    ("scripts/benchmark.py", "importlib.import_module(f'gazedrake.benchmarks.{area}')"),
+    ("gazedrake/experiment/specs.py", "from gazedrake import scenario\nimportlib.import_module(f'yaml.{x}')"),
+    ("gazedrake/trial.py", "HELP = 'see scripts/simulate.py --help'"),
+    ("scripts/benchmark.py", "runpy.run_path('scripts/benchmark.py')\nrunpy.run_path('benchmark.py')"),
 ])
-def test_the_floor_check_catches_an_upward_sideways_or_unplaced_reference(relative, source):
-    """Injected into a copy of a module's text, each of these fails the
-    floor test: upward (also lazy, relative, dynamic, or a script run by
-    path), sideways on one floor, or from a module on no floor."""
-    assert upward_references(relative, source, SCRIPTS_FOR_THE_CHECK) != []
-
-
-@pytest.mark.parametrize("relative, source", [
-    ("gazedrake/perception/memory.py", "from gazedrake.task_model import SIDES\nfrom . import beliefs\n"),
-    ("gazedrake/benchmarks/study.py", "timed('simulate.py', '--duration', '1')\n"),
-    ("scripts/benchmark.py", "importlib.import_module(f'gazedrake.benchmarks.{area}')\n"),
-    ("gazedrake/experiment/specs.py", "from gazedrake import scenario\n"),
-])
-def test_the_floor_check_lets_a_downward_reference_pass(relative, source):
-    assert upward_references(relative, source, SCRIPTS_FOR_THE_CHECK) == []
+def test_the_floor_check_lets_a_downward_reference_pass(relative, injected):
+    """Downward and within a unit, imports and scripts' names pass (a
+    script's name inside a longer text is no path)."""
+    source = (REPOSITORY / relative).read_text() + "\n" + injected + "\n"
+    assert upward_references(relative, source) == []
 
 
 def _unit_graph() -> dict[str, set[str]]:
-    """Unit -> the units it refers to, for every checked file."""
+    """Unit -> the units it refers to, for every checked file (but the
+    COMMANDS_NAMED_BELOW)."""
     graph: dict[str, set[str]] = {}
     for relative, path in _source_files().items():
         here = unit_of_file(relative)
-        graph.setdefault(here, set()).update(references(relative, path.read_text()) - {here})
+        targets = {unit for unit in references(relative, path.read_text())
+                   if (here, unit) not in COMMANDS_NAMED_BELOW}
+        graph.setdefault(here, set()).update(targets - {here})
     return graph
 
 
