@@ -351,7 +351,7 @@ def _strategy(shared: _Shared):
         fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
         object_radius=OBJECT_RADIUS, container_places=container_places(scenario),
         container_radius=float(np.linalg.norm(CONTAINER_SIZE) / 2),
-        sensitivity=shared.success_model,
+        success=shared.success_model,
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
         discount=learnt.config.gamma,

@@ -51,9 +51,6 @@ class LogRecord(NamedTuple):
     event: str
     line: str
 
-    def as_dict(self) -> dict:
-        return json.loads(self.line)
-
 
 def make_record(time: float, event: str, **fields) -> LogRecord:
     line = json.dumps({"time": round(float(time), 9), "event": event,

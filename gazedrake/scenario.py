@@ -323,7 +323,8 @@ MAX_TRIAL_SECONDS = 86400.0
 MAX_REPLAY_FPS = 100.0
 """The iCub controllers' 10 ms period, the finest motion worth a frame."""
 
-MAX_CAMERA_PIXELS = 4096 * 4096
+MAX_CAMERA_SIDE = 4096
+"""The widest and tallest camera image accepted (pixels)."""
 
 BASE_MEMORY_MB = 320.0
 MEMORY_MB_PER_POOL_OBJECT = 0.55
@@ -447,8 +448,8 @@ def _check_workspace(scenario):
 
 def _check_camera(camera):
     for name in ("width", "height"):
-        if not 0 < getattr(camera, name) <= 4096:
-            raise ScenarioError(f"camera.{name} must be in [1, 4096], got "
+        if not 0 < getattr(camera, name) <= MAX_CAMERA_SIDE:
+            raise ScenarioError(f"camera.{name} must be in [1, {MAX_CAMERA_SIDE}], got "
                                 f"{getattr(camera, name)}")
     if not isinstance(camera.focal, CameraConfig.FovDegrees):
         raise ScenarioError("camera.focal must be !FovDegrees (the gaze "

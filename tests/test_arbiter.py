@@ -7,6 +7,7 @@ from pydrake.systems.analysis import Simulator
 
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.gaze_strategies import GazeChoice
+from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy
 from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
@@ -86,7 +87,7 @@ def test_the_gaze_problem_reads_the_staleness_as_objects(q, model):
         seed=0, q=q, model=model, search_points=SEARCH_POINTS,
         spawn_regions=SPAWN_CELLS, container_places={}, container_radius=0.07,
         fov_y_deg=50.0, aspect=320 / 240, object_radius=0.02,
-        sensitivity=0.01,
+        success=SuccessModel(0.01),
         n_observations=5, fixation_cycle_time=0.75, discount=0.9))
     problem = strategy.problem(inputs)
     p_new = problem.p_new()

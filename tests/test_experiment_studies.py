@@ -29,7 +29,7 @@ def _seeds_by_group(grid_specs):
 def test_fig5_grid_has_every_strategy_oracle_sensitivity_and_decision_time():
     grid = specs.ConditionGrid(trials=3, base_seed=10, duration=5.0)
     built = grid.fig5(["zero", "measured"])
-    conditions = specs.fig5_strategies() + (specs.ORACLE_CONDITION,)
+    conditions = specs.FIG5_STRATEGIES + (specs.ORACLE_CONDITION,)
     assert len(built) == len(conditions) * 2 * 2 * 3
     groups = _seeds_by_group(built)
     assert len(groups) == len(conditions) * 2 * 2
@@ -45,22 +45,14 @@ def test_fig5_grid_has_every_strategy_oracle_sensitivity_and_decision_time():
     assert scenario.arbiter.decision_time == "zero"
 
 
-def test_fig5_reads_the_strategies_and_charge_modes_the_scenario_offers(
-        monkeypatch):
-    monkeypatch.setattr(scenario_module, "STRATEGY_NAMES",
-                        scenario_module.STRATEGY_NAMES + ("static",))
-    assert "static" in specs.fig5_strategies()
+def test_fig5_runs_strategies_and_charge_modes_the_scenario_offers():
+    assert set(specs.FIG5_STRATEGIES) <= set(scenario_module.STRATEGY_NAMES)
+    assert "static" in specs.FIG5_STRATEGIES
+    assert specs.PAPER_CHARGE_MODE in scenario_module.DECISION_TIME_MODES
     assert specs.fig5_decision_times() == ("zero", "paper")
-    monkeypatch.setattr(scenario_module, "DECISION_TIME_MODES",
-                        ("measured", "fixed", "zero"))
-    assert specs.fig5_decision_times() == ("zero", "measured")
-    monkeypatch.setattr(scenario_module, "DECISION_TIME_MODES",
-                        ("measured", "fixed", "zero", "per_strategy"),
-                        raising=False)
-    assert specs.fig5_decision_times() == ("zero", "per_strategy")
     built = specs.ConditionGrid(trials=1).fig5()
     assert {s.condition for s in built} >= {"static", "reward"}
-    assert {s.level for s in built} == {"zero", "per_strategy"}
+    assert {s.level for s in built} == {"zero", "paper"}
 
 
 def test_map_grid_covers_every_cell_with_paired_seeds_and_per_cell_models():
@@ -359,7 +351,7 @@ def test_fig5_results_report_uncharged_conditions_under_both_levels(
 def test_fig5_runs_a_condition_charged_nothing_once():
     built = specs.ConditionGrid(trials=2).fig5(["zero", "paper"])
     at = {(s.condition, s.level) for s in built}
-    for strategy in specs.fig5_strategies():
+    for strategy in specs.FIG5_STRATEGIES:
         charged = specs.deliberates(strategy)
         assert ((strategy, "paper") in at) == charged
         assert (strategy, "zero") in at

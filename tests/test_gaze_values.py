@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gazedrake.decision import gaze_values as gv
-from gazedrake.decision.qmdp import location_probability, option_values, particle_mass_within
+from gazedrake.decision.qmdp import SuccessModel, location_probability, option_values, particle_mass_within
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief, reweight
@@ -16,6 +16,7 @@ from gazedrake.task_model import ArmPosition, ArmState, HandStatus, Option, Tabl
 EYE = np.array([0.063, -0.034, 0.341])
 OBJECT_Z = 0.02
 SENSITIVITY = 0.01
+SUCCESS = SuccessModel(SENSITIVITY)
 GAMMA, CYCLE = 0.9, 0.75
 ABOUT_TO_GRASP = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
 IDLE = ArmState(ArmPosition.ON_TABLE, HandStatus.EMPTY, TableStatus.EMPTY)
@@ -44,20 +45,20 @@ def _skewed_model():
 
 def test_location_probability_is_the_mass_near_the_belief_mean():
     b = _belief(0.01)
-    assert location_probability(b, SENSITIVITY) == pytest.approx(
+    assert location_probability(b, SUCCESS) == pytest.approx(
         particle_mass_within(b.particles, b.weights, b.mean, SENSITIVITY))
 
 
 def test_current_value_follows_qmdp(q):
     certain, vague = _belief(0.001), _belief(0.03)
-    assert gv.current_value(q, GRASPER, certain, SENSITIVITY) == pytest.approx(q[ABOUT_TO_GRASP.index].max())
-    p = location_probability(vague, SENSITIVITY)
-    assert gv.current_value(q, GRASPER, vague, SENSITIVITY) == pytest.approx(
+    assert gv.current_value(q, GRASPER, certain, SUCCESS) == pytest.approx(q[ABOUT_TO_GRASP.index].max())
+    p = location_probability(vague, SUCCESS)
+    assert gv.current_value(q, GRASPER, vague, SUCCESS) == pytest.approx(
         option_values(q, ABOUT_TO_GRASP, p).max())
-    assert gv.current_value(q, GRASPER, vague, SENSITIVITY) == pytest.approx(
+    assert gv.current_value(q, GRASPER, vague, SUCCESS) == pytest.approx(
         q[ABOUT_TO_GRASP.index, Option.MOVE_TO_OBJECT])  # too unsure to grasp
     ungated = ArmOutlook("right", ABOUT_TO_GRASP)
-    assert gv.current_value(q, ungated, None, SENSITIVITY) == pytest.approx(q[ABOUT_TO_GRASP.index].max())
+    assert gv.current_value(q, ungated, None, SUCCESS) == pytest.approx(q[ABOUT_TO_GRASP.index].max())
 
 
 def test_an_arm_that_needs_search_has_no_gating_entity():
@@ -89,7 +90,7 @@ def test_imaginary_observations_pick_particles_by_weight():
     assert near_first == pytest.approx(0.8, abs=4 * np.sqrt(0.8 * 0.2 / 10_000))
 
 
-def test_pair_cells_match_the_model_cells(model):
+def test_each_fixation_and_entity_pair_is_in_the_cell_the_model_looks_up(model):
     rng = np.random.default_rng(3)
     fixations = np.column_stack([rng.uniform(0.2, 0.8, 40), rng.uniform(-0.5, 0.5, 40), rng.uniform(0, 0.05, 40)])
     positions = np.column_stack([rng.uniform(-0.2, 0.9, 300), rng.uniform(-0.8, 0.8, 300), np.full(300, OBJECT_Z)])
@@ -111,7 +112,7 @@ def test_imagined_posterior_equals_bayes_rule():
             assert explained
             np.testing.assert_allclose(imagined.weights[c, m], expected, rtol=2e-3, atol=1e-7)
             np.testing.assert_allclose(imagined.means[c, m], expected @ b.particles, atol=1e-6)
-            assert gv.imagined_location_probability(imagined, SENSITIVITY)[c, m] == pytest.approx(
+            assert gv.imagined_location_probability(imagined, SUCCESS)[c, m] == pytest.approx(
                 particle_mass_within(b.particles, expected, imagined.means[c, m], SENSITIVITY), abs=1e-4)
 
 
@@ -131,8 +132,8 @@ def test_zero_weight_particles_drop_out_of_the_posterior(model):
 def test_looking_at_an_uncertain_target_is_worth_more_than_not_looking(q, model):
     b = _belief(0.015)
     fixations = np.array([AT_CENTRE, [0.3, 0.4, 0.0]])
-    current = gv.current_value(q, GRASPER, b, SENSITIVITY)
-    values = gv.fixation_values(q, GRASPER, b, fixations, model, 20, SENSITIVITY, np.random.default_rng(6),
+    current = gv.current_value(q, GRASPER, b, SUCCESS)
+    values = gv.fixation_values(q, GRASPER, b, fixations, model, 20, SUCCESS, np.random.default_rng(6),
                                 np.array([True, False]))
     assert values[0] > current + 0.2
     assert values[1] == current  # out of view: the belief does not change
@@ -141,15 +142,15 @@ def test_looking_at_an_uncertain_target_is_worth_more_than_not_looking(q, model)
 def test_a_certain_target_gains_nothing(q, model):
     b = _belief(0.001)
     fixations = np.array([AT_CENTRE, [0.45, -0.05, 0.0]])
-    current = gv.current_value(q, GRASPER, b, SENSITIVITY)
-    values = gv.fixation_values(q, GRASPER, b, fixations, model, 20, SENSITIVITY, np.random.default_rng(7),
+    current = gv.current_value(q, GRASPER, b, SUCCESS)
+    values = gv.fixation_values(q, GRASPER, b, fixations, model, 20, SUCCESS, np.random.default_rng(7),
                                 np.ones(2, bool))
     np.testing.assert_allclose(values, current, atol=1e-5)
 
 
 def test_an_ungated_arm_gets_its_current_value_everywhere(q, model):
     ungated = ArmOutlook("right", ABOUT_TO_GRASP)
-    values = gv.fixation_values(q, ungated, None, AT_CENTRE[None], model, 20, SENSITIVITY,
+    values = gv.fixation_values(q, ungated, None, AT_CENTRE[None], model, 20, SUCCESS,
                                 np.random.default_rng(8), np.array([True]))
     assert values.tolist() == [pytest.approx(q[ABOUT_TO_GRASP.index].max())]
 
@@ -157,7 +158,7 @@ def test_an_ungated_arm_gets_its_current_value_everywhere(q, model):
 def test_the_fovea_is_worth_more_than_the_periphery(q, model):
     b = _belief(0.012)
     fixations = np.array([AT_CENTRE, [0.45, 0.05, 0.0]])
-    values = gv.fixation_values(q, GRASPER, b, fixations, model, 200, SENSITIVITY, np.random.default_rng(9),
+    values = gv.fixation_values(q, GRASPER, b, fixations, model, 200, SUCCESS, np.random.default_rng(9),
                                 np.ones(2, bool))
     assert values[0] > values[1]
 
@@ -169,8 +170,8 @@ def test_a_look_at_the_target_never_loses_value(q, model, spread, x, y, seed):
     the Monte Carlo noise of 20 observations: 1e-3 reward units (the
     worst seen over 600 seeded draws was -2.5e-4)."""
     b = _belief(spread, centre=(x, y), seed=seed % 1000)
-    current = gv.current_value(q, GRASPER, b, SENSITIVITY)
-    value = gv.fixation_values(q, GRASPER, b, b.position3[None], model, 20, SENSITIVITY,
+    current = gv.current_value(q, GRASPER, b, SUCCESS)
+    value = gv.fixation_values(q, GRASPER, b, b.position3[None], model, 20, SUCCESS,
                                np.random.default_rng(seed), np.array([True]))[0]
     assert value > current - 1e-3
 
@@ -227,7 +228,7 @@ def test_search_value_only_for_arms_that_need_search(q):
     assert missed[2] == 0.0 and missed[4] == 0.0 and missed[3] == searching[3]
 
 
-def test_broadcast_cells_equal_the_cells_of_the_broadcast_rows(model):
+def test_the_model_finds_the_same_cells_for_broadcast_features_as_row_by_row(model):
     rng = np.random.default_rng(12)
     gaze = rng.uniform(-1.3, 1.3, (7, 1, 2))
     pair = rng.uniform(-1.0, 1.0, (7, 30, 2))

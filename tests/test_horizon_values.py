@@ -13,6 +13,7 @@ from gazedrake.control.policies import arm_outlook
 from gazedrake.decision import gaze_values as gv
 from gazedrake.decision import horizon_values as hv
 from gazedrake.decision.gaze_strategies import STRATEGIES, HorizonRewardStrategy, RewardStrategy
+from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.task_model import OPTION_MEAN_DURATIONS as D
@@ -70,7 +71,7 @@ def _decision(state=TO_GRASP, entity=5, delay=1.0):
 
 
 def _gains(q, model, belief, fixations, seed, sigmas=(0.0, 0.0), n=20, state=TO_GRASP):
-    return hv.decision_gains(q, _decision(state, belief.entity_id), belief, fixations, model, n, 0.01,
+    return hv.decision_gains(q, _decision(state, belief.entity_id), belief, fixations, model, n, SuccessModel(0.01),
                              np.random.default_rng(seed), sigmas)
 
 
@@ -86,8 +87,8 @@ def test_one_candidates_gain_is_unbiased_for_the_papers_v_p_minus_v_o(q, model):
     fixation = belief.position3[None]
     estimates = [_gains(q, model, belief, fixation, seed)[0] for seed in range(300)]
     outlook = ArmOutlook("right", TO_GRASP, 5)
-    current = gv.current_value(q, outlook, belief, 0.01)
-    truth = gv.fixation_values(q, outlook, belief, fixation, model, 20000, 0.01, np.random.default_rng(1),
+    current = gv.current_value(q, outlook, belief, SuccessModel(0.01))
+    truth = gv.fixation_values(q, outlook, belief, fixation, model, 20000, SuccessModel(0.01), np.random.default_rng(1),
                                np.array([True]), current)[0] - current
     assert truth > 0.05
     assert abs(np.mean(estimates) - truth) < 3 * np.std(estimates) / np.sqrt(len(estimates)) + 2e-3
@@ -103,8 +104,8 @@ def test_a_look_now_is_worth_more_for_a_decision_the_belief_will_have_diffused_b
     assert np.mean(gains) > 0.05
     # the paper's value sees the belief as it is now: nothing to gain
     outlook = ArmOutlook("right", TO_GRASP, 5)
-    current = gv.current_value(q, outlook, tight, 0.01)
-    paper = gv.fixation_values(q, outlook, tight, tight.position3[None], model, 20, 0.01,
+    current = gv.current_value(q, outlook, tight, SuccessModel(0.01))
+    paper = gv.fixation_values(q, outlook, tight, tight.position3[None], model, 20, SuccessModel(0.01),
                                np.random.default_rng(0), np.array([True]), current)[0]
     assert paper - current == pytest.approx(0.0, abs=1e-6)
 
@@ -189,9 +190,9 @@ def test_the_value_of_the_chosen_look_is_not_biased_upward_as_the_papers_gain_is
     diffusion = hv.Diffusion(0.0, 3.0, reference.fixation_cycle_time)
     true_horizon = hv.look_values(dc.replace(reference, n_observations=4000), decisions, candidates, diffusion)
     outlook, belief = reference.arms[0], reference.belief(5)
-    current = gv.current_value(q, outlook, belief, reference.sensitivity)
+    current = gv.current_value(q, outlook, belief, reference.success)
     true_paper = gv.fixation_values(q, outlook, belief, reference.candidates, reference.model, 4000,
-                                    reference.sensitivity, np.random.default_rng(7), reference.sees(5),
+                                    reference.success, np.random.default_rng(7), reference.sees(5),
                                     current) - current
     horizon_error, paper_error = [], []
     for seed in range(150):

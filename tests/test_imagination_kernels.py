@@ -77,7 +77,7 @@ def reference_location_probability(imagined, success, kind):
     return np.clip(np.einsum("cmp,cmp->cm", imagined.weights, success.probability(offsets, kind)), 0.0, 1.0)
 
 
-def test_pair_cells_match_the_model_lookup_on_random_and_edge_points():
+def test_each_pair_is_in_the_models_cell_also_behind_the_eye_on_the_gaze_line_and_at_the_fixation():
     model = _skewed_model()
     rng = np.random.default_rng(0)
     fixations = _fixations(rng, 30)
@@ -90,7 +90,7 @@ def test_pair_cells_match_the_model_lookup_on_random_and_edge_points():
                                   reference_pair_cells(model, fixations, positions))
 
 
-def test_pair_cells_refuse_non_finite_points():
+def test_a_non_finite_fixation_is_refused():
     model = _skewed_model()
     with pytest.raises(ValueError):
         gv.pair_cells(model, np.array([[np.nan, 0.0, 0.0]]), np.array([[0.4, 0.0, 0.02]]))
@@ -99,7 +99,8 @@ def test_pair_cells_refuse_non_finite_points():
 @pytest.mark.parametrize("n_particles, n_fixations, n_observations, zero_weights, spread", [
     (500, 10, 20, 0, 0.015), (300, 4, 7, 120, 0.04), (1, 1, 1, 0, 0.0), (50, 3, 5, 0, 0.0005), (80, 2, 3, 79, 0.01),
 ])
-def test_imagined_beliefs_match_the_numpy_posterior(n_particles, n_fixations, n_observations, zero_weights, spread):
+def test_imagined_beliefs_are_the_posterior_of_each_imaginary_observation(n_particles, n_fixations, n_observations,
+                                                                        zero_weights, spread):
     model = _skewed_model()
     rng = np.random.default_rng(n_particles + n_fixations)
     belief = _belief(rng, n_particles, spread=spread, zero_weights=zero_weights)
@@ -128,8 +129,7 @@ def test_location_probability_matches_the_success_model(kind, reach_error_std):
         fixations = _fixations(rng, 5)
         observations = gv.imaginary_observations(belief, fixations, model, 9, rng)
         imagined = gv.imagined_beliefs(belief, fixations, observations, model)
-        sensitivity = 0.01 if reach_error_std == 0.0 and kind == "object" else success
-        np.testing.assert_allclose(gv.imagined_location_probability(imagined, sensitivity, kind),
+        np.testing.assert_allclose(gv.imagined_location_probability(imagined, success, kind),
                                    reference_location_probability(imagined, success, kind), rtol=0, atol=TOLERANCE)
 
 

@@ -98,7 +98,7 @@ def test_option_values_shape(q, shape):
                  elements=st.floats(0.0, 1.0)),
     state_index=st.integers(0, 15),
 )
-def test_option_values_equals_per_element_loop(p, state_index):
+def test_option_values_of_an_array_of_masses_are_eq3_at_each_mass(p, state_index):
     q = value_iteration(SmdpConfig())
     state = ALL_STATES[state_index]
     vectorised = option_values(q, state, p)
@@ -128,7 +128,7 @@ def test_particle_mass_within_counts_weights_inclusively():
         particle_mass_within(particles, np.zeros(4), np.zeros(2), 0.01)
 
 
-def test_particle_mass_within_batch_matches_single():
+def test_the_masses_of_many_beliefs_at_once_are_each_ones_mass():
     rng = np.random.default_rng(3)
     particles = rng.normal(scale=0.02, size=(6, 300, 2))
     weights = rng.uniform(size=(6, 300))
@@ -164,7 +164,7 @@ def test_a_release_is_gated_on_the_container_footprint_not_the_sensitivity():
 
 
 @pytest.mark.parametrize("sensitivity, reach_error_std", [(0.01, 0.003), (0.02, 0.005), (0.005, 0.004)])
-def test_grasp_probability_interpolates_as_numpy_bit_for_bit(sensitivity, reach_error_std):
+def test_grasp_probability_is_its_table_interpolated_linearly_bit_for_bit(sensitivity, reach_error_std):
     model = SuccessModel(sensitivity, reach_error_std)
     grid, probability = model._radial_table
     rng = np.random.default_rng(14)

@@ -87,7 +87,7 @@ def run(repeats: int = 100, seed: int = 0) -> dict[str, float]:
         figures[f"reward_decide_{n_entities}_entities_median_ms"] = float(np.median(times))
         figures[f"reward_decide_{n_entities}_entities_p95_ms"] = float(np.percentile(times, 95))
         figures[f"reward_decide_{n_entities}_entities_cpu_median_ms"] = float(np.median(cpu))
-    with_reach_error = dataclasses.replace(scene(10, rng, q, model), sensitivity=TRIAL_SUCCESS)
+    with_reach_error = dataclasses.replace(scene(10, rng, q, model), success=TRIAL_SUCCESS)
     times, cpu = _decision_ms(with_reach_error, repeats)
     figures["reward_decide_10_entities_reach_error_median_ms"] = float(np.median(times))
     figures["reward_decide_10_entities_reach_error_cpu_median_ms"] = float(np.median(cpu))

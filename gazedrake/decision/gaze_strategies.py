@@ -106,8 +106,8 @@ class GazeProblem:
     """Radius (m) of the objects, for which spawn cells a view sees (``cells_in_view``)."""
     container_radius: float = 0.0
     """Radius (m) of the sphere that holds a container, for ``container_in_view``."""
-    sensitivity: float | gv.SuccessModel = 0.01
-    """The grasp sensitivity (m), or the ``SuccessModel`` of the arms."""
+    success: gv.SuccessModel = gv.SuccessModel(0.01)
+    """When the arms' grasps and releases succeed (``qmdp.SuccessModel``)."""
     n_observations: int = 20
     new_entity_rate: float = gv.NEW_OBJECT_RATE
     fixation_cycle_time: float = 0.75
@@ -251,7 +251,7 @@ def observed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,
     """Eq. 8 with the observation model; the entity counts wherever it is in view."""
     in_view = problem.sees(belief.entity_id)
     return gv.fixation_values(problem.q, arm, belief, problem.candidates, problem.model,
-                              problem.n_observations, problem.sensitivity, problem.rng, in_view, current)
+                              problem.n_observations, problem.success, problem.rng, in_view, current)
 
 
 def fully_informed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,
@@ -273,11 +273,11 @@ def _arm_gain(problem: GazeProblem, arm: ArmOutlook, imagine: Imagination) -> gv
         current = gv.unknown_value(problem.q, arm.state, problem.discount, problem.fixation_cycle_time)
         values = np.full(n_candidates, current)
     elif arm.entity_id < 0:
-        current = gv.current_value(problem.q, arm, None, problem.sensitivity)
+        current = gv.current_value(problem.q, arm, None, problem.success)
         values = np.full(n_candidates, current)
     else:
         belief = problem.belief(arm.entity_id)
-        current = gv.current_value(problem.q, arm, belief, problem.sensitivity)
+        current = gv.current_value(problem.q, arm, belief, problem.success)
         values = imagine(problem, arm, belief, current)
     search = gv.search_value(problem.q, arm, *problem.search_inputs(arm),
                              problem.new_entity_rate, problem.fixation_cycle_time, problem.discount)

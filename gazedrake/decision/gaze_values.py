@@ -21,8 +21,8 @@ p_location of a belief
     plus the arm's reach error and succeeds when the entity is within the
     sensitivity of the palm (a grasp, §II-A) or the palm is over the
     container's footprint (a release): the weighted success probability of
-    its particles (``qmdp.SuccessModel``; a bare ``sensitivity`` float
-    means no reach error, the mass within the sensitivity of the mean).
+    its particles (``qmdp.SuccessModel``; with no reach error, the mass
+    within the sensitivity of the mean).
 
 V^o (:func:`current_value`)
     max_o of eq. 3 at p_location: ``qmdp.option_values`` gates graspObject,
@@ -81,7 +81,6 @@ import numpy as np
 from gazedrake.decision import imagination_kernels as kernels
 from gazedrake.decision.qmdp import (
     SuccessModel,
-    as_success_model,
     location_dependent_options,
     location_probability,
 )
@@ -144,12 +143,12 @@ def best_value(q: np.ndarray, state: ArmState, p_location: float | np.ndarray) -
 
 
 def current_value(
-    q: np.ndarray, outlook: ArmOutlook, belief: EntityBelief | None, sensitivity: float
+    q: np.ndarray, outlook: ArmOutlook, belief: EntityBelief | None, success: SuccessModel
 ) -> float:
     """V^o: eq. 3's best value now (``belief`` may be None when entity_id is -1)."""
     if outlook.entity_id < 0:
         return float(best_value(q, outlook.state, 1.0))
-    return float(best_value(q, outlook.state, location_probability(belief, sensitivity)))
+    return float(best_value(q, outlook.state, location_probability(belief, success)))
 
 
 def _draw_particles(weights: np.ndarray, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
@@ -309,13 +308,12 @@ def _posteriors(belief: EntityBelief, fixations: np.ndarray, observations: np.nd
     return ImaginedBeliefs(particles, weights, means)
 
 
-def imagined_location_probability(imagined: ImaginedBeliefs, sensitivity: float | SuccessModel,
+def imagined_location_probability(imagined: ImaginedBeliefs, success: SuccessModel,
                                   kind: str = "object") -> np.ndarray:
     """p_omega (C, M): posterior success probability of an option aimed at each posterior mean
     (``SuccessModel.probability`` of every particle's offset from the mean,
     weighted by the posterior), one compiled loop
     (``imagination_kernels.success_masses``)."""
-    success = as_success_model(sensitivity)
     scale, slopes, intercepts = _radial_lines(success) if success.reach_error_std > 0.0 else (0.0, _NO_LINES, _NO_LINES)
     code = kernels.KIND_CONTAINER if kind == "container" else kernels.KIND_OBJECT
     return kernels.success_masses(
@@ -359,7 +357,7 @@ def fixation_values(
     fixations: np.ndarray,
     model: ObservationModel,
     n_observations: int,
-    sensitivity: float,
+    success: SuccessModel,
     rng: np.random.Generator,
     in_view: np.ndarray,
     current: float | None = None,
@@ -372,12 +370,12 @@ def fixation_values(
     """
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
     if current is None:
-        current = current_value(q, outlook, belief, sensitivity)
+        current = current_value(q, outlook, belief, success)
     values = np.full(fixations.shape[0], current)
     seeing = np.flatnonzero(in_view) if outlook.entity_id >= 0 else np.empty(0, dtype=int)
     if seeing.size:
         imagined = _imagine_at(belief, fixations[seeing], model, n_observations, rng)
-        p_omega = imagined_location_probability(imagined, sensitivity, belief.kind)
+        p_omega = imagined_location_probability(imagined, success, belief.kind)
         values[seeing] = best_value(q, outlook.state, p_omega).mean(axis=-1)
     return values
 

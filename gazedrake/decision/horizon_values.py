@@ -91,7 +91,7 @@ import math
 import numpy as np
 
 from gazedrake.decision import gaze_values as gv
-from gazedrake.decision.qmdp import as_success_model, option_values
+from gazedrake.decision.qmdp import SuccessModel, option_values
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.particle_filter import EntityBelief
 from gazedrake.task_model import ArmState
@@ -155,7 +155,7 @@ def decision_gains(
     fixations: np.ndarray,
     model,
     n_observations: int,
-    success,
+    success: SuccessModel,
     rng: np.random.Generator,
     sigmas: tuple[float, float],
 ) -> np.ndarray:
@@ -169,7 +169,7 @@ def decision_gains(
     noise = rng.standard_normal(particles.shape)
     without = particles + sigmas[0] * noise
     aim = prior @ without
-    success_without = as_success_model(success).probability(without - aim, belief.kind)   # per particle (P,)
+    success_without = success.probability(without - aim, belief.kind)   # per particle (P,)
     p_bar = float(np.clip(prior @ success_without, 0.0, 1.0))
     chosen = int(np.argmax(option_values(q, decision.state, p_bar)))
     observations = gv.imaginary_observations(belief, fixations, model, n_observations, rng)
@@ -197,7 +197,7 @@ def look_values(problem, decisions: list[GatedDecision], candidates: np.ndarray,
             continue
         belief = problem.belief(decision.entity_id)
         gains = decision_gains(problem.q, decision, belief, problem.candidates[candidates[seeing]],
-                               problem.model, problem.n_observations, problem.sensitivity, problem.rng,
+                               problem.model, problem.n_observations, problem.success, problem.rng,
                                diffusion.sigmas(belief, problem.time, decision.delay))
         values[seeing] += problem.discount**decision.delay * gains
     return values

@@ -198,14 +198,9 @@ class SuccessModel:
         return float(np.clip(weights @ self.probability(offsets, kind) / weights.sum(), 0.0, 1.0))
 
 
-def as_success_model(sensitivity: float | SuccessModel) -> SuccessModel:
-    """A ``SuccessModel``; a float is a sensitivity without reach error."""
-    return sensitivity if isinstance(sensitivity, SuccessModel) else SuccessModel(float(sensitivity))
-
-
-def location_probability(belief, sensitivity: float | SuccessModel) -> float:
+def location_probability(belief, success: SuccessModel) -> float:
     """p_location of a belief (``particle_filter.EntityBelief``): its
     success probability of an option aimed at its own mean, the number
     eq. 3 mixes the Q-values with. The one definition the Q-MDP policy and
     the gaze values share."""
-    return as_success_model(sensitivity).mass(belief.particles, belief.weights, belief.mean, belief.kind)
+    return success.mass(belief.particles, belief.weights, belief.mean, belief.kind)

@@ -20,6 +20,7 @@ import numpy as np
 
 from gazedrake.decision.arbiter import DecisionInputs
 from gazedrake.decision.gaze_strategies import STRATEGIES, GazeChoice, GazeProblem
+from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import SIDES
 
@@ -72,8 +73,8 @@ class ProblemSettings:
     """Side -> the usual place (3,) of its container."""
     container_radius: float
     """Radius (m) of the sphere that holds a container."""
-    sensitivity: object
-    """The arms' ``qmdp.SuccessModel`` (or a bare sensitivity, m)."""
+    success: SuccessModel
+    """When the arms' grasps and releases succeed, as they predict it."""
     n_observations: int
     fixation_cycle_time: float
     discount: float
@@ -109,7 +110,7 @@ class ProblemStrategy:
             q=s.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.fov_y_deg, aspect=s.aspect, object_radius=s.object_radius,
-            sensitivity=s.sensitivity, n_observations=s.n_observations,
+            success=s.success, n_observations=s.n_observations,
             fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
             decision_count=inputs.decision_count,
             diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval,

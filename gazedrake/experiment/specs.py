@@ -122,7 +122,7 @@ class ConditionGrid:
     def fig5(self, decision_times=None, strategies=None,
              oracle: bool = True) -> list[TrialSpec]:
         """The paper's Fig. 5 study: every gaze strategy of
-        ``fig5_strategies()`` (or ``strategies``) and the oracle at every
+        FIG5_STRATEGIES (or ``strategies``) and the oracle at every
         sensitivity, under every decision-time condition (default
         ``fig5_decision_times()``). The grid's own ``strategies`` are not
         used. A condition charged nothing under several of the conditions
@@ -130,7 +130,7 @@ class ConditionGrid:
         once, under the first; the result files report it under all
         (``studies.with_uncharged_copies``)."""
         grid = dc.replace(self, strategies=tuple(strategies
-                                                 or fig5_strategies()))
+                                                 or FIG5_STRATEGIES))
         levels = tuple(decision_times or fig5_decision_times())
         return [dc.replace(spec, factor="decision_time",
                            level=level_text(level),
@@ -157,18 +157,16 @@ class ConditionGrid:
 
 FIG5_STRATEGIES = ("reward", "reward_horizon", "random", "round_robin", "static",
                    "uncertainty", "reward_uncertainty", "full_information")
-"""The gaze strategies of the Fig. 5 study, those the scenario offers: the
-paper's three, a static gaze on the table centre (the control that shows
+"""The gaze strategies of the Fig. 5 study: the paper's three, a static gaze on the table centre (the control that shows
 what moving the eyes is worth) and the three rivals of the follow-up work.
 ``arm_targets`` (scripted) is not a decision strategy and is left out."""
 
-BASE_DECISION_TIME_MODES = ("measured", "fixed", "zero")
-"""The decision-time modes every scenario has; any other mode the scenario
-offers is a deterministic charge (the paper's ~0.5 s for reward)."""
+PAPER_CHARGE_MODE = "paper"
+"""The arbiter's decision-time mode that charges each decision the paper's
+deterministic time (about 0.5 s for reward, nothing for a strategy that
+does not deliberate)."""
 
 MAP_FACTOR = "fov_y_deg x observation_noise"
-MAP_BASELINES = ("random", "round_robin")
-"""Reward is compared with the better of these in every map cell."""
 DEFAULT_MAP_NOISES = (0.5, 1.0, 2.0)
 DEFAULT_MAP_SENSITIVITIES = (0.005, 0.01, 0.02)
 MAP_FOV_FACTORS = (0.6, 0.8, 1.0, 1.2)
@@ -190,7 +188,7 @@ def charged_nothing(strategy: str, level) -> bool:
     (the arbiter charges it 0 s). Every such level gives the strategy the
     same trials, bit for bit."""
     text = level_text(level)
-    return text == "zero" or (text == paper_charge_mode()
+    return text == "zero" or (text == PAPER_CHARGE_MODE
                               and not deliberates(strategy))
 
 
@@ -203,25 +201,9 @@ def run_level(strategy: str, level, levels):
     return next(other for other in levels if charged_nothing(strategy, other))
 
 
-def fig5_strategies() -> tuple[str, ...]:
-    """The FIG5_STRATEGIES the scenario offers (STRATEGY_NAMES)."""
-    return tuple(s for s in FIG5_STRATEGIES
-                 if s in scenario_module.STRATEGY_NAMES)
-
-
-def paper_charge_mode() -> str | None:
-    """The scenario's deterministic per-strategy decision-time mode, if it
-    exports one in ``DECISION_TIME_MODES`` (a mode beyond
-    BASE_DECISION_TIME_MODES), else None."""
-    modes = getattr(scenario_module, "DECISION_TIME_MODES", ())
-    extra = [m for m in modes if m not in BASE_DECISION_TIME_MODES]
-    return extra[0] if extra else None
-
-
 def fig5_decision_times() -> tuple[str, str]:
-    """Zero decision time, and the paper's charge where the scenario has
-    one (else the measured time of each decision)."""
-    return ("zero", paper_charge_mode() or "measured")
+    """Zero decision time, and the paper's charge."""
+    return ("zero", PAPER_CHARGE_MODE)
 
 
 def map_fovs(base_fov_deg: float) -> tuple[float, ...]:

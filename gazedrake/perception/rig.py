@@ -52,8 +52,6 @@ class RenderRig:
         self.camera = _add_camera(builder, scenario, self.scene)
         builder.ExportOutput(self.camera.GetOutputPort("label_image"),
                              "label_image")
-        builder.ExportOutput(self.camera.GetOutputPort("color_image"),
-                             "color_image")
         self.diagram = builder.Build()
         self.diagram.set_name("render_rig")
         self.context = self.diagram.CreateDefaultContext()
@@ -97,11 +95,6 @@ class RenderRig:
         """The (H, W) label image for the current posture (renders)."""
         port = self.diagram.GetOutputPort("label_image")
         return port.Eval(self.context).data[:, :, 0]
-
-    def color_image(self) -> np.ndarray:
-        """The (H, W, 4) RGBA image for the current posture (renders)."""
-        return self.diagram.GetOutputPort("color_image").Eval(
-            self.context).data
 
     def _apply(self):
         self.diagram.GetInputPort("plant_positions").FixValue(self.context,
