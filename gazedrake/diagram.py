@@ -41,7 +41,7 @@ from gazedrake.perception.projection import ArmOccluder
 from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camera_config
 from gazedrake.perception.triangulator import Triangulator, plane_heights
 from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
-from gazedrake.replay import BeliefMarker, GazeMarker
+from gazedrake.replay import BeliefMarker, GazeMarker, SetSeatedOppositeView
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.scenario import RepositoryPath, Scenario
@@ -427,8 +427,7 @@ def _add_log_sink(builder) -> EventLogSink:
 
 def _add_visualization(builder, scenario, scene, gaze, beliefs, meshcat):
     period = 1.0 / scenario.replay.frames_per_second
-    meshcat.SetCameraPose(camera_in_world=[-0.45, -0.75, 0.75],
-                          target_in_world=[0.25, 0.0, 0.05])
+    SetSeatedOppositeView(meshcat, scenario.table.centre_xy, scene.table_height)
     meshcat.SetProperty("/Axes", "visible", False)
     ApplyVisualizationConfig(
         VisualizationConfig(publish_period=period, publish_contacts=False,

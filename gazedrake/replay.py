@@ -1,5 +1,9 @@
 """What the Meshcat replay shows beyond the scene: where the robot looks
-and what it believes.
+and what it believes, and the view it opens on.
+
+``SetSeatedOppositeView`` points Meshcat's camera at the robot and the
+table from where a person seated across the table would look, with a
+field of view that the two fill (``seated_opposite_view``).
 
 ``GazeMarker`` draws the current fixation point (a yellow ball) and the
 right eye's line of sight (a thin ray from the eye to the fixation point).
@@ -22,16 +26,54 @@ import re
 import msgpack
 import numpy as np
 from pydrake.common.value import Value
-from pydrake.geometry import Cylinder, Rgba, Sphere
+from pydrake.geometry import Cylinder, Meshcat, Rgba, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.messages import GazeState
 from gazedrake.perception.beliefs import BeliefSet
 from gazedrake.robot import gaze_geometry
+from gazedrake.world.scene_models import TABLE_SIZE
 
 FIXATION_PATH = "/gaze/fixation"
 RAY_PATH = "/gaze/ray"
+
+SEAT_BEYOND_TABLE = 0.56
+"""How far (m) beyond the table's far edge the viewer's eyes are: a person
+seated at the table, opposite the robot."""
+EYES_ABOVE_TABLE = 0.40
+"""How high (m) above the table top a seated person's eyes are."""
+AIM_TOWARDS_ROBOT = 0.10
+AIM_ABOVE_TABLE = 0.13
+"""The viewer looks at the middle of the robot and the table: this far (m)
+from the table's centre towards the robot (whose root is the world's
+origin, the table in front of it along x) and this high above the table
+top, halfway between the robot's hanging palms and its head."""
+VIEW_FIELD_OF_VIEW_DEG = 50.0
+"""The replay camera's vertical field of view: from the seat, the robot
+and the whole table fit a window of aspect 4:3 or wider and fill most of
+its height (Meshcat's default of 75 degrees would leave them a third of
+it)."""
+
+
+def seated_opposite_view(table_centre_xy, table_height: float) -> tuple[np.ndarray, np.ndarray]:
+    """(camera, target) in the world frame: the eyes of a person seated
+    across the table from the robot, on the table's centre line, and the
+    point they look at."""
+    x, y = table_centre_xy
+    far_edge = x + TABLE_SIZE[0] / 2
+    camera = np.array([far_edge + SEAT_BEYOND_TABLE, y, table_height + EYES_ABOVE_TABLE])
+    target = np.array([x - AIM_TOWARDS_ROBOT, y, table_height + AIM_ABOVE_TABLE])
+    return camera, target
+
+
+def SetSeatedOppositeView(meshcat: Meshcat, table_centre_xy, table_height: float) -> None:
+    """Opens Meshcat (the live view and the recorded replay) on
+    ``seated_opposite_view`` with VIEW_FIELD_OF_VIEW_DEG. The camera comes
+    first: setting it replaces the one the pose and target apply to."""
+    camera, target = seated_opposite_view(table_centre_xy, table_height)
+    meshcat.SetCamera(Meshcat.PerspectiveCamera(fov=VIEW_FIELD_OF_VIEW_DEG))
+    meshcat.SetCameraPose(camera_in_world=camera, target_in_world=target)
 
 
 def _ray_pose(start, end) -> RigidTransform:

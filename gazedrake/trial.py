@@ -88,11 +88,27 @@ def RunTrial(scenario: Scenario, *, meshcat=None, live=False,
     return TrialResult(summary, station, station.log(context))
 
 
+DIAGRAM_ROWS = (
+    ("gaze_arbiter", "gaze_controller", "plant_positions"),
+    ("positions_to_poses", "scene_graph", "rgbd_sensor_right_eye"),
+    ("detector", "triangulator", "visual_memory", "oracle_beliefs"),
+    ("right_arm", "world", "left_arm"),
+    ("trial_log",),
+)
+"""The block diagram's rows, top to bottom, by system name: the loop of a
+trial folded into rows of about three, so that the diagram is about as
+wide as it is tall and reads at README width (the gaze's decision and the
+postures; the scene and the eye's image; perception and memory; the arms
+and the world; the log). A system on no row goes where dot puts it."""
+
+
 def ReadableDot(dot: str) -> str:
     """Drake's Graphviz text made to read at page width and to be the same
-    on every run: laid out top to bottom, classes without their module
-    path, and the process-wide system ids (which depend on what else the
-    process built) renumbered in order of appearance."""
+    on every run: laid out top to bottom in DIAGRAM_ROWS, each output
+    leaving its port on the right and each input entering on the left (as
+    Drake draws them), classes without their module path, and the
+    process-wide system ids (which depend on what else the process built)
+    renumbered in order of appearance."""
     ids = {}
 
     def renumber(match):
@@ -100,14 +116,35 @@ def ReadableDot(dot: str) -> str:
         ids.setdefault(number, str(len(ids)))
         return prefix + ids[number]
 
-    dot = dot.replace("rankdir=LR", "rankdir=TB", 1)
-    dot = re.sub(r":e -> (\S+):w\b", r" -> \1", dot)   # no side-on ports
+    dot = dot.replace("rankdir=LR", "rankdir=TB\nnodesep=0.2\nranksep=0.3", 1)
     dot = re.sub(r"<B>(?:[A-Za-z_][\w]*\.)+([A-Za-z_]\w*)</B>",
                  r"<B>\1</B>", dot)
     dot = re.sub(r"\bSource_\d+_", "source_", dot)
     dot = re.sub(r"\b(s|cluster|digraph _)(\d+)(?=\b|diagram|subsystems"
                  r"|inputs|outputs)", renumber, dot)
-    return _sorted_edges(dot)
+    return _in_rows(_sorted_edges(dot), DIAGRAM_ROWS)
+
+
+def _in_rows(dot: str, rows) -> str:
+    """``dot`` with its systems placed in ``rows`` (system names, top row
+    first): each row one rank, an invisible edge from each row to the next
+    to keep them in order, and every edge that points up a row (where the
+    loop closes) left out of the ranking, so that dot routes it around the
+    side instead of stretching the rows apart."""
+    node_of = {name: node for node, name in
+               re.findall(r"^(s\d+) \[shape=none.*\n.*\n.*\n.*\nname=(\w+)", dot, re.M)}
+    placed = [[node_of[name] for name in row if name in node_of] for row in rows]
+    placed = [row for row in placed if row]
+    row_of = {node: r for r, row in enumerate(placed) for node in row}
+    lines = dot.splitlines()
+    for i, line in enumerate(lines):
+        edge = re.match(r"(s\d+)\S* -> (s\d+)\S*$", line)
+        if edge and row_of.get(edge.group(1), -1) > row_of.get(edge.group(2), len(placed)):
+            lines[i] = line + " [constraint=false]"
+    ranks = ["{rank=same; " + "; ".join(row) + "}" for row in placed]
+    order = [f"{upper[0]} -> {lower[0]} [style=invis]" for upper, lower in zip(placed, placed[1:])]
+    first_edge = next((i for i, line in enumerate(lines) if " -> " in line), len(lines))
+    return "\n".join(lines[:first_edge] + ranks + order + lines[first_edge:]) + "\n"
 
 
 def _sorted_edges(dot: str) -> str:

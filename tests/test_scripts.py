@@ -1,8 +1,9 @@
 """Every script answers --help; the diagram and model generators check by
 default and write only when asked; the diagram text is the same on every
-build."""
+build, and the diagram reads on one screen at README width."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -38,6 +39,23 @@ def test_diagram_text_is_the_same_on_every_build():
     assert texts[0] == texts[1]
     assert "rankdir=TB" in texts[0]
     assert "gazedrake." not in texts[0]   # class names without modules
+
+
+README_WIDTH_PX = 830
+"""The width a README's image gets on a code host's page (GitHub's column),
+which scales a wider SVG down to it."""
+SCREEN_HEIGHT_PX = 900
+SMALLEST_READABLE_TEXT_PX = 10.0
+
+
+def test_the_committed_block_diagram_reads_on_one_screen_at_readme_width():
+    """Scaled to README width, the diagram is at most a screen tall and its
+    text (graphviz's 14 pt) at least 10 px."""
+    svg = (ROOT / "diagrams" / "gaze_station.svg").read_text()
+    width, height = (float(v) for v in re.search(r'<svg width="([\d.]+)pt" height="([\d.]+)pt"', svg).groups())
+    scale = min(1.0, README_WIDTH_PX / (width * 4 / 3))      # 1 pt = 4/3 px
+    assert height * 4 / 3 * scale <= SCREEN_HEIGHT_PX, f"{width:g} x {height:g} pt"
+    assert 14 * 4 / 3 * scale >= SMALLEST_READABLE_TEXT_PX, f"{width:g} x {height:g} pt"
 
 
 @pytest.mark.parametrize("script", ["render_diagram.py", "make_models.py"])
