@@ -24,14 +24,15 @@ from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.systems.sensors import ApplyCameraConfig
 from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
+from gazedrake.arm_model.outcomes import FOOTPRINT_HALF_SIZE
+from gazedrake.arm_model.qmdp import ArmModel, SuccessModel
+from gazedrake.arm_model.smdp import load_q
 from gazedrake.control import option_execution as execution
 from gazedrake.control.arm_option_controller import ArmOptionController, ArmSettings
 from gazedrake.control.calibration_policy import GraspWhateverPolicy
 from gazedrake.control.gaze_controller import GazeController
 from gazedrake.control.policies import QmdpPolicy, ScriptedPolicy, SideAssignment
 from gazedrake.decision.arbiter import GazeArbiter
-from gazedrake.decision.qmdp import SuccessModel
-from gazedrake.decision.smdp import load_q
 from gazedrake.decision.strategies import ArmTargetsStrategy, ProblemSettings, ProblemStrategy
 from gazedrake.log_records import LOG_RECORDS
 from gazedrake.perception.detector import Detector, ProjectionDetector
@@ -86,9 +87,11 @@ class _Shared:
             self.scenario.perception.observation_model_file()))
 
     @functools.cached_property
-    def learnt_q(self):
-        """The arm SMDP's learnt Q-values and their config."""
-        return load_q(RepositoryPath(self.scenario.policy.q_file))
+    def arm_model(self) -> ArmModel:
+        """The arm SMDP's learnt Q-values, their discount and the success
+        model, for the arms' policy and the gaze alike."""
+        learnt = load_q(RepositoryPath(self.scenario.policy.q_file))
+        return ArmModel(q=learnt.q, discount=learnt.config.gamma, success=success_model(self.scenario))
 
     @functools.cached_property
     def sides(self) -> SideAssignment:
@@ -96,10 +99,6 @@ class _Shared:
             table_centre_y=self.scenario.table.centre_xy[1],
             container_ids={s: self.scene.containers[s].entity_id
                            for s in SIDES})
-
-    @functools.cached_property
-    def success_model(self) -> SuccessModel:
-        return success_model(self.scenario)
 
     @functools.cached_property
     def search_points(self) -> np.ndarray:
@@ -147,7 +146,7 @@ def success_model(scenario: Scenario) -> SuccessModel:
     return SuccessModel(
         sensitivity=scenario.task.grasp_sensitivity,
         reach_error_std=scenario.arms.reach_error_std,
-        container_half_size=CONTAINER_SIZE[0] / 2)
+        container_half_size=FOOTPRINT_HALF_SIZE)
 
 
 def _table_centre(scenario: Scenario, scene: Scene) -> np.ndarray:
@@ -193,8 +192,7 @@ def _policy(shared: _Shared):
     scenario = shared.scenario
     if scenario.policy.name == "scripted":
         return ScriptedPolicy(sides=shared.sides)
-    policy = QmdpPolicy(q=shared.learnt_q.q, sides=shared.sides,
-                        success=shared.success_model)
+    policy = QmdpPolicy(model=shared.arm_model, sides=shared.sides)
     return GraspWhateverPolicy(policy) if scenario.policy.calibration_grasps \
         else policy
 
@@ -341,20 +339,17 @@ def _strategy(shared: _Shared):
         return ArmTargetsStrategy(search_points={
             side: [*side_xy(spawn_centre, side), scene.object_height()]
             for side in SIDES})
-    learnt = shared.learnt_q
     camera = scenario.camera
     return ProblemStrategy(name=name, settings=ProblemSettings(
-        seed=scenario.random_seed, q=learnt.q,
+        seed=scenario.random_seed, arm=shared.arm_model,
         model=shared.observation_model,
         search_points=shared.search_points,
         spawn_regions=spawn_regions(scenario, scene),
         fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
         object_radius=OBJECT_RADIUS, container_places=container_places(scenario),
         container_radius=float(np.linalg.norm(CONTAINER_SIZE) / 2),
-        success=shared.success_model,
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
-        discount=learnt.config.gamma,
         diffusion_std=scenario.perception.diffusion_std,
         unseen_interval=scenario.perception.unseen_interval))
 

@@ -148,6 +148,11 @@ def spawn_cells(spawn_x, spawn_y, side, height) -> np.ndarray:
     return np.array([[*side_xy([x, y], side), height] for x in centres(spawn_x) for y in centres(spawn_y)])
 
 
+CONTAINER_SIZE = (0.10, 0.10, 0.03)
+"""The containers' outer size (m): the paper's 10 x 10 x 3 cm open boxes.
+A release places the object over the 10 x 10 cm footprint
+(``arm_model.outcomes``); the scene draws the boxes at this size."""
+
 CONTAINER_ENTITY_IDS = {side: i for i, side in enumerate(SIDES)}
 """Entity id of each side's container: the containers come first."""
 

@@ -12,7 +12,14 @@ import dataclasses
 import time
 from pathlib import Path
 
-from gazedrake.decision.smdp import SmdpConfig, greedy_policy, learn_q, max_relative_difference, save_q, value_iteration
+from gazedrake.arm_model.smdp import (
+    SmdpConfig,
+    greedy_policy,
+    learn_q,
+    max_relative_difference,
+    save_q,
+    value_iteration,
+)
 from gazedrake.task_model import ALL_STATES
 
 

@@ -8,7 +8,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from gazedrake.decision.smdp import load_q
+from gazedrake.arm_model.smdp import load_q
 from gazedrake.event_clock import EventClock
 from gazedrake.log_records import LOG_RECORDS
 from gazedrake.perception.observation_model import ObservationModel

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from gazedrake.arm_model.qmdp import ArmModel, SuccessModel
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.gaze_strategies import GazeChoice
-from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy
 from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
@@ -84,11 +84,10 @@ def test_the_gaze_problem_reads_the_staleness_as_objects(q, model):
     cells)."""
     inputs = _decide_once(130.0, 1)
     strategy = ProblemStrategy(name="reward", settings=ProblemSettings(
-        seed=0, q=q, model=model, search_points=SEARCH_POINTS,
+        seed=0, arm=ArmModel(q=q, discount=0.9, success=SuccessModel(0.01)), model=model, search_points=SEARCH_POINTS,
         spawn_regions=SPAWN_CELLS, container_places={}, container_radius=0.07,
         fov_y_deg=50.0, aspect=320 / 240, object_radius=0.02,
-        success=SuccessModel(0.01),
-        n_observations=5, fixation_cycle_time=0.75, discount=0.9))
+        n_observations=5, fixation_cycle_time=0.75))
     problem = strategy.problem(inputs)
     p_new = problem.p_new()
     np.testing.assert_allclose(p_new["right"], [0.0, 1.0 - 2.0**-2.5])

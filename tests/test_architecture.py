@@ -37,10 +37,10 @@ FLOORS = (
     ("gazedrake",),
     ("immutable", "task_model", "random_streams", "event_clock"),
     ("messages", "log_records"),
+    ("arm_model",),
     ("robot", "world"),
     ("perception",),
-    ("decision",),
-    ("control",),
+    ("decision", "control"),
     ("scenario", "replay", "trial_log"),
     ("diagram",),
     ("trial",),
@@ -72,7 +72,7 @@ def _script_units() -> set[str]:
 
 
 def _package_unit(module: str) -> str:
-    """The unit of a dotted gazedrake name (gazedrake.decision.qmdp.X ->
+    """The unit of a dotted gazedrake name (gazedrake.arm_model.qmdp.X ->
     decision, gazedrake.trial -> trial, gazedrake -> gazedrake)."""
     parts = module.split(".")
     return parts[1] if len(parts) > 1 else "gazedrake"
@@ -212,11 +212,14 @@ INJECTED = [
     ("gazedrake/perception/beliefs.py", "from gazedrake.trial_log import TrialLog"),
     ("gazedrake/robot/arm_ik.py", "def later():\n    import gazedrake.trial_log as log"),
     ("gazedrake/robot/arm_ik.py", "from ..decision import qmdp"),
-    ("gazedrake/decision/qmdp.py", "from . import arbiter\nfrom .. import scenario"),
-    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(f'gazedrake.experiment.{name}')"),
-    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(f'gazedrake.{name}')"),
-    ("gazedrake/decision/qmdp.py", "import importlib\nimportlib.import_module(name)"),
+    ("gazedrake/decision/gaze_values.py", "from . import arbiter\nfrom .. import scenario"),
+    ("gazedrake/decision/gaze_values.py", "import importlib\nimportlib.import_module(f'gazedrake.experiment.{name}')"),
+    ("gazedrake/decision/gaze_values.py", "import importlib\nimportlib.import_module(f'gazedrake.{name}')"),
+    ("gazedrake/decision/gaze_values.py", "import importlib\nimportlib.import_module(name)"),
     ("gazedrake/world/task.py", "from gazedrake.robot import gaze_geometry"),
+    ("gazedrake/control/policies.py", "from gazedrake.decision import gaze_values"),
+    ("gazedrake/decision/arbiter.py", "from gazedrake.control.policies import arm_outlook"),
+    ("gazedrake/arm_model/outcomes.py", "from gazedrake.world.scene_models import CONTAINER_SIZE"),
     ("gazedrake/task_model.py", "from gazedrake.event_clock import EventClock"),
     ("gazedrake/messages.py", "from gazedrake import log_records"),
     ("gazedrake/trial.py", "import subprocess\nsubprocess.run([sys.executable, 'scripts/simulate.py'])"),

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from gazedrake.arm_model.qmdp import SuccessModel, location_probability, option_values, particle_mass_within
 from gazedrake.decision import gaze_values as gv
-from gazedrake.decision.qmdp import SuccessModel, location_probability, option_values, particle_mass_within
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief, reweight

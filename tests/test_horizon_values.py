@@ -8,12 +8,12 @@ import pytest
 from test_arm_outlook import LEFT_OBJECT, RIGHT_CONTAINER, RIGHT_OBJECT, SIDES, _arm, _beliefs
 from test_gaze_strategies import IDLE, SEARCH, TO_GRASP, TO_RELEASE, _belief, _problem
 
+from gazedrake.arm_model.qmdp import SuccessModel
 from gazedrake.control.arm_option_controller import MOVING
 from gazedrake.control.policies import arm_outlook
 from gazedrake.decision import gaze_values as gv
 from gazedrake.decision import horizon_values as hv
 from gazedrake.decision.gaze_strategies import STRATEGIES, HorizonRewardStrategy, RewardStrategy
-from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.task_model import OPTION_MEAN_DURATIONS as D

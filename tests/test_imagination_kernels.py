@@ -5,8 +5,8 @@ import dataclasses
 import numpy as np
 import pytest
 
+from gazedrake.arm_model.qmdp import SuccessModel
 from gazedrake.decision import gaze_values as gv
-from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.triangulation import pose_keys
 
@@ -176,7 +176,7 @@ def test_imaginary_observations_are_the_model_samples_bit_for_bit():
 
 
 def test_best_value_is_the_maximum_of_the_option_values_bit_for_bit(q):
-    from gazedrake.decision.qmdp import option_values
+    from gazedrake.arm_model.qmdp import option_values
     from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
 
     masses = np.concatenate([np.random.default_rng(11).uniform(0.0, 1.0, 200), [0.0, 1.0, 1e-300, 1 - 1e-16]])

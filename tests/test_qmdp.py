@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from gazedrake.decision.qmdp import (
+from gazedrake.arm_model.qmdp import (
     SuccessModel,
     choose_option,
     location_dependent_options,
@@ -14,7 +14,7 @@ from gazedrake.decision.qmdp import (
     particle_mass_within,
     particle_mass_within_batch,
 )
-from gazedrake.decision.smdp import SmdpConfig, learn_q, value_iteration
+from gazedrake.arm_model.smdp import SmdpConfig, learn_q, value_iteration
 from gazedrake.task_model import ALL_STATES, ArmPosition, ArmState, HandStatus, Option, TableStatus
 
 ON_OBJECT = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
@@ -142,7 +142,7 @@ def test_the_masses_of_many_beliefs_at_once_are_each_ones_mass():
 
 
 def test_success_model_adds_the_reach_error_to_a_certain_belief():
-    from gazedrake.decision.qmdp import SuccessModel
+    from gazedrake.arm_model.qmdp import SuccessModel
     exact = np.zeros((1, 2))
     for sensitivity in (0.005, 0.01, 0.02):
         model = SuccessModel(sensitivity, reach_error_std=0.003)
@@ -153,7 +153,7 @@ def test_success_model_adds_the_reach_error_to_a_certain_belief():
 
 
 def test_a_release_is_gated_on_the_container_footprint_not_the_sensitivity():
-    from gazedrake.decision.qmdp import SuccessModel
+    from gazedrake.arm_model.qmdp import SuccessModel
     rng = np.random.default_rng(3)
     particles = rng.normal(0.0, 0.015, (4000, 2))
     weights = np.full(4000, 1 / 4000)

@@ -5,7 +5,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from gazedrake.decision.smdp import (
+from gazedrake.arm_model.smdp import (
     SmdpConfig,
     greedy_policy,
     learn_q,

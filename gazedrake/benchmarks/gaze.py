@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gazedrake.arm_model.qmdp import SuccessModel
+from gazedrake.arm_model.smdp import load_q
 from gazedrake.decision.gaze_strategies import GazeProblem, RewardStrategy
-from gazedrake.decision.qmdp import SuccessModel
-from gazedrake.decision.smdp import load_q
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief

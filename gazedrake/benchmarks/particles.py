@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from gazedrake.decision.qmdp import particle_mass_within
+from gazedrake.arm_model.qmdp import particle_mass_within
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import VisualMemory, birth, update
 from gazedrake.scenario import RepositoryPath, Scenario

@@ -6,16 +6,17 @@ Reaching options succeed when the palm ends on the true target
 (``reach_outcome``; the paper: "all options can fail if the offset between
 the centre of the hand and the desired final position is greater than some
 threshold", and armPosition is onObject iff the hand is within it of the
-object); graspObject and releaseObject get their outcome from the world's
-magnet.
+object), by the rules a grasp and a release there would be judged by
+(``arm_model.outcomes``); graspObject and releaseObject get their outcome
+from the world's magnet.
 """
 
 import dataclasses as dc
 
 import numpy as np
 
+from gazedrake.arm_model.outcomes import grasp_holds, over_footprint, planar_distances
 from gazedrake.task_model import SIDE_SIGN, ArmPosition, ArmState, HandStatus, Option, side_xy
-from gazedrake.world.scene_models import CONTAINER_SIZE
 
 TARGETED_OPTIONS = (Option.MOVE_TO_OBJECT, Option.GRASP_OBJECT,
                     Option.MOVE_TO_CONTAINER)
@@ -72,8 +73,8 @@ def reach_outcome(option, palm, goal, truth_xy, side, sensitivity,
     """Whether a move that left the palm at ``palm`` (3,) ended on its
     target, judged with the truth ``truth_xy`` (None: the target is gone).
 
-    moveToObject: the palm, less the hover offset, within ``sensitivity``
-    of the true object centre. moveToContainer: the palm over the true
+    moveToObject: the palm, less the hover offset, where a grasp of the
+    true object would hold. moveToContainer: the palm over the true
     container's footprint (where a release places the object).
     moveToTable: within ``sensitivity`` of its goal, the rest point, which
     the arm knows exactly.
@@ -87,11 +88,9 @@ def reach_outcome(option, palm, goal, truth_xy, side, sensitivity,
     if option == Option.MOVE_TO_OBJECT:
         offset = np.array(geometry.hover_offset_right[:2])
         offset[1] *= SIDE_SIGN[side]
-        return bool(np.linalg.norm(palm[:2] - offset - truth_xy)
-                    <= sensitivity)
+        return grasp_holds(planar_distances(palm[:2] - offset, truth_xy), sensitivity)
     if option == Option.MOVE_TO_CONTAINER:
-        return bool(np.all(np.abs(palm[:2] - truth_xy)
-                           <= np.array(CONTAINER_SIZE[:2]) / 2))
+        return over_footprint(palm, truth_xy)
     raise ValueError(f"{option} is not a move")
 
 

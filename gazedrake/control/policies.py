@@ -14,7 +14,7 @@ import dataclasses as dc
 
 import numpy as np
 
-from gazedrake.decision.qmdp import SuccessModel, location_probability, option_values
+from gazedrake.arm_model.qmdp import ArmModel, location_probability, option_values
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet
 from gazedrake.task_model import (
@@ -198,10 +198,10 @@ class QmdpPolicy:
     the arm goes to the rest point and waits there.
     """
 
-    def __init__(self, *, q, sides: SideAssignment, success: SuccessModel):
-        self._q = np.asarray(q)
+    def __init__(self, *, model: ArmModel, sides: SideAssignment):
+        self._q = np.asarray(model.q)
         self._sides = sides
-        self._success = success
+        self._success = model.success
 
     def success_probability(self, side, arm, beliefs) -> float:
         """p_location of the entity that gates the arm's next option (1

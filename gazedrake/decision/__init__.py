@@ -1,1 +1,1 @@
-"""High-level decisions: the arm SMDP, Q-MDP option choice and gaze strategies."""
+"""High-level decisions: the gaze values, strategies and arbiter."""

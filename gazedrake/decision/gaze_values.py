@@ -78,12 +78,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from gazedrake.decision import imagination_kernels as kernels
-from gazedrake.decision.qmdp import (
+from gazedrake.arm_model.qmdp import (
     SuccessModel,
     location_dependent_options,
     location_probability,
 )
+from gazedrake.decision import imagination_kernels as kernels
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief, repeat_weight

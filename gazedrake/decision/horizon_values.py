@@ -90,8 +90,8 @@ import math
 
 import numpy as np
 
+from gazedrake.arm_model.qmdp import SuccessModel, option_values
 from gazedrake.decision import gaze_values as gv
-from gazedrake.decision.qmdp import SuccessModel, option_values
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.particle_filter import EntityBelief
 from gazedrake.task_model import ArmState

@@ -18,9 +18,9 @@ import dataclasses as dc
 
 import numpy as np
 
+from gazedrake.arm_model.qmdp import ArmModel
 from gazedrake.decision.arbiter import DecisionInputs
 from gazedrake.decision.gaze_strategies import STRATEGIES, GazeChoice, GazeProblem
-from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import SIDES
 
@@ -61,7 +61,8 @@ class ProblemSettings:
     """The Scenario's numbers a ``GazeProblem`` needs."""
 
     seed: int
-    q: np.ndarray
+    arm: ArmModel
+    """The arms' task model (Q-values, discount, success model)."""
     model: object
     search_points: np.ndarray
     spawn_regions: dict
@@ -73,11 +74,8 @@ class ProblemSettings:
     """Side -> the usual place (3,) of its container."""
     container_radius: float
     """Radius (m) of the sphere that holds a container."""
-    success: SuccessModel
-    """When the arms' grasps and releases succeed, as they predict it."""
     n_observations: int
     fixation_cycle_time: float
-    discount: float
     diffusion_std: float = 0.01
     unseen_interval: float = 3.0
     """The memory's unseen-diffusion rule (``perception``)."""
@@ -107,11 +105,11 @@ class ProblemStrategy:
             spawn_staleness=inputs.spawn_unseen,
             spawn_regions=s.spawn_regions, container_places=s.container_places,
             container_radius=s.container_radius, eye_position=inputs.eye_position,
-            q=s.q, model=s.model,
+            q=s.arm.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.fov_y_deg, aspect=s.aspect, object_radius=s.object_radius,
-            success=s.success, n_observations=s.n_observations,
-            fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
+            success=s.arm.success, n_observations=s.n_observations,
+            fixation_cycle_time=s.fixation_cycle_time, discount=s.arm.discount,
             decision_count=inputs.decision_count,
             diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval,
             last_visited=inputs.last_visited)

@@ -1,12 +1,14 @@
 """SDF text of the table, the containers and the objects (primitive shapes).
 
 Sizes follow the paper: objects are 4 cm spheres, containers open boxes of
-10 x 10 x 3 cm. ``python scripts/make_models.py`` writes these into
+10 x 10 x 3 cm (``task_model.CONTAINER_SIZE``, which the release rule
+reads too). ``python scripts/make_models.py`` writes these into
 ``models/``; the scene loads the files from there.
 """
 
+from gazedrake.task_model import CONTAINER_SIZE
+
 OBJECT_RADIUS = 0.02
-CONTAINER_SIZE = (0.10, 0.10, 0.03)
 CONTAINER_WALL = 0.005
 TABLE_SIZE = (0.34, 0.70, 0.03)
 

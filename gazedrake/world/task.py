@@ -5,22 +5,23 @@ container, and the rules of the paper's task: a new object every
 ``spawn_period`` seconds and after every correct placement, at a random spot
 of a random side's spawn region at least ``min_spacing`` from every object
 on the table (the other side's when that one is full; none when both are);
-the magnet grasp, which holds only when the palm centre is within
-``grasp_sensitivity`` of the object's centre in the table plane and the
-hand is empty; and release, which places the object when
-the palm is over its side's container (inside the container's footprint),
-lets it fall on the table where the palm is otherwise, or drops it off the
-table when the palm is beyond the table's edge.
+the magnet grasp, which holds when the hand is empty and the palm is
+close enough to an object (``arm_model.outcomes.grasp_holds``); and
+release, which places the object when the palm is over its side's
+container (``outcomes.over_footprint``), lets it fall on the table where
+the palm is otherwise, or drops it off the table when the palm is beyond
+the table's edge.
 """
 
 import dataclasses as dc
 
 import numpy as np
 
+from gazedrake.arm_model.outcomes import grasp_holds, over_footprint, planar_distances
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import WorldState
 from gazedrake.task_model import SIDES, ObjectStatus, side_xy
-from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
+from gazedrake.world.scene_models import OBJECT_RADIUS
 
 
 @dc.dataclass(frozen=True)
@@ -126,10 +127,9 @@ def grasp(world: WorldState, rules: TaskRules, arm: int, palm):
     candidates = world.objects_with(ObjectStatus.ON_TABLE)
     if world.holding[arm] >= 0 or len(candidates) == 0:
         return world, -1
-    offsets = np.linalg.norm(world.positions[candidates, :2] - palm[:2],
-                             axis=1)
-    best = int(np.argmin(offsets))
-    if offsets[best] > rules.grasp_sensitivity:
+    distances = planar_distances(palm, world.positions[candidates])
+    best = int(np.argmin(distances))
+    if not grasp_holds(distances[best], rules.grasp_sensitivity):
         return world, -1
     slot = int(candidates[best])
     status, holding = world.status.copy(), world.holding.copy()
@@ -140,9 +140,7 @@ def grasp(world: WorldState, rules: TaskRules, arm: int, palm):
 def release_outcome(rules: TaskRules, arm: int, palm) -> str:
     """Where an object let go at ``palm`` ends: "placed" over the arm's own
     container, "on_table" over the table, "dropped" beyond it."""
-    container = rules.container_xy[SIDES[arm]]
-    if np.all(np.abs(np.asarray(palm[:2]) - container)
-              <= np.array(CONTAINER_SIZE[:2]) / 2):
+    if over_footprint(palm, rules.container_xy[SIDES[arm]]):
         return "placed"
     bounds = rules.table_bounds
     inside = (bounds[0, 0] <= palm[0] <= bounds[0, 1]

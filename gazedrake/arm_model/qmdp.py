@@ -28,6 +28,7 @@ import functools
 import numpy as np
 from scipy.special import chndtr, ndtr
 
+from gazedrake.arm_model.outcomes import FOOTPRINT_HALF_SIZE
 from gazedrake.task_model import N_OPTIONS, ArmState, HandStatus, Option
 
 
@@ -128,16 +129,18 @@ class SuccessModel:
     where the entity really is relative to that aim.
 
     The palm ends at the aim plus the controller's reach error, N(0,
-    ``reach_error_std``^2) per table axis. A grasp holds when the palm is
-    within ``sensitivity`` of the object's centre (the magnet); a release
-    places the object when the palm is over the container's footprint
-    (within ``container_half_size`` of its centre on both axes), as the
-    world judges it. With a zero reach error both are indicator functions.
+    ``reach_error_std``^2) per table axis, and the outcome follows the
+    task's rules (``outcomes``, as the world judges it): a grasp holds
+    when the palm is within ``sensitivity`` of the object's centre (the
+    magnet); a release places the object when the palm is over the
+    container's footprint (within ``container_half_size`` of its centre on
+    both axes). With a zero reach error both are those rules' indicator
+    functions (on squared distances, for speed).
     """
 
     sensitivity: float
     reach_error_std: float = 0.0
-    container_half_size: float = 0.05
+    container_half_size: float = FOOTPRINT_HALF_SIZE
 
     @functools.cached_property
     def _radial_table(self) -> tuple[np.ndarray, np.ndarray]:
@@ -204,3 +207,16 @@ def location_probability(belief, success: SuccessModel) -> float:
     eq. 3 mixes the Q-values with. The one definition the Q-MDP policy and
     the gaze values share."""
     return success.mass(belief.particles, belief.weights, belief.mean, belief.kind)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class ArmModel:
+    """The arm's task model, built once per trial and handed alike to the
+    arm's policy (which chooses options by it) and to the gaze strategies
+    (which predict the arm's choices by it): the SMDP's learnt Q-values
+    (states x options, Tables I/II), the discount they were learnt with,
+    and when the arm's grasps and releases succeed."""
+
+    q: np.ndarray
+    discount: float
+    success: SuccessModel

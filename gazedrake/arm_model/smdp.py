@@ -3,7 +3,7 @@
 Each arm is a semi-MDP over the factorised discrete state of Table I
 (armPosition x handStatus x tableStatus = 16 states) with the five options of
 Table II. The arm first learns the task under complete observability with
-SMDP Q-learning (eq. 1); later the Q-MDP rule in :mod:`gazedrake.decision.qmdp`
+SMDP Q-learning (eq. 1); later the Q-MDP rule in :mod:`gazedrake.arm_model.qmdp`
 uses these Q-values over a belief.
 
 How the model mirrors the paper
