@@ -28,6 +28,9 @@ from gazedrake.scenario.schema import (
     observation_model_path,
 )
 
+MAX_CAMERA_SIDE = 4096
+"""The widest and tallest camera image accepted (pixels)."""
+
 BASE_MEMORY_MB = 320.0
 
 MEMORY_MB_PER_POOL_OBJECT = 0.55
@@ -174,8 +177,8 @@ def _check_container_place(workspace):
 
 def _check_camera(camera):
     for name in ("width", "height"):
-        if not 0 < getattr(camera, name) <= 4096:
-            raise ScenarioError(f"camera.{name} must be in [1, 4096], got "
+        if not 0 < getattr(camera, name) <= MAX_CAMERA_SIDE:
+            raise ScenarioError(f"camera.{name} must be in [1, {MAX_CAMERA_SIDE}], got "
                                 f"{getattr(camera, name)}")
     if not isinstance(camera.focal, CameraConfig.FovDegrees):
         raise ScenarioError("camera.focal must be !FovDegrees (the gaze "
