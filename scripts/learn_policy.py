@@ -17,8 +17,15 @@ import sys
 import time
 from pathlib import Path
 
+from gazedrake.arm_model.smdp import (
+    SmdpConfig,
+    greedy_policy,
+    learn_q,
+    max_relative_difference,
+    save_q,
+    value_iteration,
+)
 from gazedrake.command_line import OneLineParser, bounded, output_path, run_main
-from gazedrake.arm_model.smdp import SmdpConfig, greedy_policy, learn_q, max_relative_difference, save_q, value_iteration
 from gazedrake.output_files import save_whole
 from gazedrake.task_model import ALL_STATES
 
