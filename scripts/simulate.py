@@ -29,6 +29,7 @@ from pathlib import Path
 
 from gazedrake.command_line import EXIT_USAGE, OneLineParser, output_path, run_main
 from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.experiment import hand_eye
 from gazedrake.output_files import write_whole
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
@@ -117,17 +118,14 @@ def _check_arguments(args):
 
 
 def _look_bases(log) -> str:
-    """How many decisions had each basis (reward_horizon's ``basis``: value,
-    search, fallback; reward's ``fallback``), or "" when none is logged."""
-    values = log.values("decision", "values")
-    bases = [v["basis"] for v in values if "basis" in v]
-    if not bases:
-        bases = ["fallback" if v["fallback"] else "value" for v in values if "fallback" in v]
-    if not bases:
+    """How many decisions had each basis (``hand_eye.look_bases``), or ""
+    when none is logged."""
+    counts = hand_eye.look_bases(log.values("decision", "values"))
+    if not counts:
         return ""
-    counts = {basis: bases.count(basis) for basis in ("value", "search", "fallback")}
+    total = sum(counts.values())
     return (", ".join(f"{basis} {count}" for basis, count in counts.items() if count)
-            + f"; no-value fallback {counts['fallback'] / len(bases):.0%} of {len(bases)}")
+            + f"; no-value fallback {counts['fallback'] / total:.0%} of {total}")
 
 
 def _print_summary(scenario, summary, wall_time, log):

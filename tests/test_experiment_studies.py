@@ -206,6 +206,20 @@ def test_hand_eye_timing_of_a_synthetic_log_has_the_known_answers():
     assert summary["departure_median"] == pytest.approx(0.5)
 
 
+def test_look_bases_count_each_strategys_logged_reason():
+    horizon = [{"basis": "value"}, {"basis": "search"}, {"basis": "fallback"}, {"basis": "value"}]
+    assert hand_eye.look_bases(horizon) == {"value": 2, "search": 1, "fallback": 1}
+    reward = [{"fallback": 0.0}, {"fallback": 1.0}, {"fallback": 1.0}]
+    assert hand_eye.look_bases(reward) == {"value": 1, "search": 0, "fallback": 2}
+    assert hand_eye.look_bases([{"time": 1.0}, {}]) == {}   # a baseline logs no reason
+
+
+def test_the_look_basis_table_gives_mean_shares_and_the_fallback_range():
+    table = hand_eye.markdown_look_bases({"reward, 1 cm": [
+        {"value": 3, "search": 0, "fallback": 1}, {"value": 1, "search": 0, "fallback": 3}]})
+    assert "| reward, 1 cm | 2 | 4 | 50.0% | 0.0% | 50.0% | 25.0%-75.0% |" in table
+
+
 def test_a_smaller_foveal_radius_misses_a_fixation_beside_the_centre():
     events = _synthetic_events()
     wide = hand_eye.reach_timings(events, radius_px=12.0)

@@ -271,6 +271,45 @@ def timing_summary(reaches) -> dict:
                 departure > 0, grasped & np.isfinite(departure))}
 
 
+LOOK_BASES = ("value", "search", "fallback")
+"""Why a value-based strategy chose a look: a look's value of information,
+a search value, or neither (the stalest search point)."""
+
+
+def look_bases(decision_values) -> dict:
+    """How many of a trial's gaze decisions (their logged ``values``) had
+    each basis of ``LOOK_BASES``: ``reward_horizon`` logs its ``basis``;
+    ``reward`` only whether it fell back (its other looks had a positive
+    gain, search values included, so they count as value). Empty for a
+    strategy that logs neither (the baselines)."""
+    counts = dict.fromkeys(LOOK_BASES, 0)
+    for values in decision_values:
+        if "basis" in values:
+            counts[values["basis"]] += 1
+        elif "fallback" in values:
+            counts["fallback" if values["fallback"] else "value"] += 1
+    return counts if sum(counts.values()) else {}
+
+
+def markdown_look_bases(bases_by_label: dict) -> str:
+    """Per condition (``{label: [look_bases of each trial]}``): trials,
+    decisions per trial, and the mean over trials of each basis's share,
+    with the range of the fallback share over the trials."""
+    head = ["condition", "trials", "decisions per trial", *(f"{b} share" for b in LOOK_BASES),
+            "fallback share, min-max over trials"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    for label, trials in bases_by_label.items():
+        totals = np.array([sum(t.values()) for t in trials], float)
+        shares = {b: np.array([t[b] for t in trials]) / totals for b in LOOK_BASES}
+        lines.append("| " + " | ".join(
+            [label, str(len(trials)), f"{totals.mean():.0f}", *(f"{shares[b].mean():.1%}" for b in LOOK_BASES),
+             f"{shares['fallback'].min():.1%}-{shares['fallback'].max():.1%}"]) + " |")
+    return "\n".join([
+        "Why each look was chosen (the decisions' logged basis): its value of information for an arm's "
+        "decision, a search value, or neither, when it went to the stalest search point (reward logs only "
+        "whether it fell back, so its search looks count as value).", "", *lines])
+
+
 def markdown_hand_eye(summaries: dict, radius_px=FOVEAL_RADIUS_PX) -> str:
     """The table of ``{label: timing_summary}`` and the human reference."""
     def cell(value, scale=1.0, digits=2):

@@ -169,20 +169,35 @@ def trial_reaches(rows, log_dir: Path,
                   radius_px=hand_eye.FOVEAL_RADIUS_PX):
     """Every reach of every good trial whose log is in ``log_dir``, each
     record with its trial's spec id, condition, sensitivity, level and
-    seed; and the number of good trials without a log."""
-    reaches, missing = [], 0
+    seed; the number of good trials without a log; and, by spec id, each
+    logged trial's ``hand_eye.look_bases``."""
+    reaches, missing, bases = [], 0, {}
     for row in ok_rows(rows):
         path = Path(log_dir) / f"{row['spec_id']}.json.gz"
         if not path.exists():
             missing += 1
             continue
         events = hand_eye.read_trial_events(path)
+        bases[row["spec_id"]] = hand_eye.look_bases(
+            e.get("values") or {} for e in events if e["event"] == "decision")
         for reach in hand_eye.reach_timings(events, radius_px,
                                             end_time=row["duration"]):
             reaches.append({**{k: row[k] for k in (
                 "spec_id", "condition", "strategy", "sensitivity", "level",
                 "seed")}, **reach})
-    return reaches, missing
+    return reaches, missing, bases
+
+
+def _bases_by_condition(reported, level, bases) -> dict:
+    """``{"condition, S cm": [look bases of each trial]}`` at one
+    decision-time level, for the conditions whose trials log a basis."""
+    by_label = {}
+    for row in sorted(reported, key=lambda r: (r["sensitivity"], r["seed"])):
+        counts = bases.get(row["spec_id"])
+        if row["level"] == level and counts:
+            label = f"{row['condition']}, {row['sensitivity'] * 100:g} cm"
+            by_label.setdefault(label, []).append(counts)
+    return by_label
 
 
 def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
@@ -191,9 +206,11 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
     over sensitivities, then per sensitivity; a condition charged nothing
     under both is reported under both, ``with_uncharged_copies``), one
     histogram figure per decision-time condition, reaches.csv (one row per
-    reach of the trials that ran)."""
+    reach of the trials that ran). The summary also gives, per condition
+    and sensitivity, why the value-based strategies chose their looks
+    (``hand_eye.markdown_look_bases``)."""
     folder.mkdir(parents=True, exist_ok=True)
-    ran, missing = trial_reaches(rows, log_dir, radius_px)
+    ran, missing, bases = trial_reaches(rows, log_dir, radius_px)
     reported = with_uncharged_copies(rows)
     copies = {}
     for row in reported:
@@ -229,6 +246,9 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
         parts += [f"## Decision time: {level}", "",
                   hand_eye.markdown_hand_eye(summaries, radius_px), "",
                   f"![{figure.stem}]({figure.name})", ""]
+        looked = _bases_by_condition(reported, level, bases)
+        if looked:
+            parts += [hand_eye.markdown_look_bases(looked), ""]
     write_whole(folder / "summary.md", "\n".join(parts) + "\n")
     with whole_file(folder / "reaches.csv", "w", newline="") as stream:
         writer = csv.DictWriter(stream, REACH_COLUMNS, extrasaction="ignore")
