@@ -28,7 +28,7 @@ from gazedrake.control import option_execution as execution
 from gazedrake.control.arm_option_controller import ArmOptionController, ArmSettings
 from gazedrake.control.calibration_policy import GraspWhateverPolicy
 from gazedrake.control.gaze_controller import GazeController
-from gazedrake.control.policies import QmdpPolicy, ScriptedPolicy, SideAssignment
+from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy, SideAssignment, ValueGoals
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.qmdp import SuccessModel
 from gazedrake.decision.smdp import load_q
@@ -45,7 +45,7 @@ from gazedrake.replay import BeliefMarker, GazeMarker
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.scenario import RepositoryPath, Scenario
-from gazedrake.task_model import SIDES, side_xy, spawn_cells
+from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
 from gazedrake.trial_log import EventLogSink, TrialLog
 from gazedrake.world import task
 from gazedrake.world.scene import PARKED_POSITION, AddScene, MakeHumanoidPlant, Scene, table_bounds
@@ -95,7 +95,20 @@ class _Shared:
         return SideAssignment(
             table_centre_y=self.scenario.table.centre_xy[1],
             container_ids={s: self.scene.containers[s].entity_id
-                           for s in SIDES})
+                           for s in SIDES},
+            value_goals=self.value_goals)
+
+    @property
+    def value_goals(self) -> ValueGoals | None:
+        """The arms' goal choice by value, or None for the nearest object."""
+        if self.scenario.policy.goal_choice != "value":
+            return None
+        learnt = self.learnt_q
+        return ValueGoals(
+            q=learnt.q, success=self.success_model,
+            move_duration=self.scenario.arms.option_mean_durations[
+                Option.MOVE_TO_OBJECT],
+            gamma=learnt.config.gamma, step_reward=learnt.config.step_reward)
 
     @functools.cached_property
     def success_model(self) -> SuccessModel:
@@ -117,7 +130,9 @@ def _task_rules(scenario: Scenario, scene: Scene) -> task.TaskRules:
         grasp_sensitivity=scenario.task.grasp_sensitivity,
         spawn_period=scenario.task.spawn_period,
         min_spacing=workspace.min_object_spacing,
-        grasp_height=scenario.arms.grasp_height)
+        grasp_height=scenario.arms.grasp_height,
+        spawn_sides=tuple(i for i, side in enumerate(SIDES)
+                          if side in scenario.task.working_arms))
 
 
 def _arm_settings(scenario: Scenario, scene: Scene) -> ArmSettings:
@@ -189,8 +204,10 @@ def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):
                         scene.plant.get_source_id()))
 
 
-def _policy(shared: _Shared):
+def _policy(shared: _Shared, side: str):
     scenario = shared.scenario
+    if side not in scenario.task.working_arms:
+        return RestingPolicy()
     if scenario.policy.name == "scripted":
         return ScriptedPolicy(sides=shared.sides)
     policy = QmdpPolicy(q=shared.learnt_q.q, sides=shared.sides,
@@ -208,7 +225,7 @@ def _add_arms(builder, shared: _Shared, world):
         arm = builder.AddNamedSystem(f"{side}_arm", ArmOptionController(
             side=side, settings=settings,
             ik_solver=ArmInverseKinematics(plant=robot, side=side),
-            policy=_policy(shared)))
+            policy=_policy(shared, side)))
         builder.Connect(world.GetOutputPort("state"),
                         arm.GetInputPort("world_state"))
         builder.Connect(arm.GetOutputPort("grip"),
@@ -356,7 +373,16 @@ def _strategy(shared: _Shared):
         fixation_cycle_time=scenario.gaze.neck_time,
         discount=learnt.config.gamma,
         diffusion_std=scenario.perception.diffusion_std,
-        unseen_interval=scenario.perception.unseen_interval))
+        unseen_interval=scenario.perception.unseen_interval,
+        table_centre_y=scenario.table.centre_xy[1]))
+
+
+def fixation_time(scenario) -> float:
+    """The least time a decision holds the eyes on the current fixation:
+    Sprague and Ballard's fixed fixation duration for their strategy,
+    nothing for the others."""
+    return (scenario.arbiter.sprague_ballard_fixation_time
+            if scenario.arbiter.strategy == "sprague_ballard" else 0.0)
 
 
 def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):
@@ -367,6 +393,7 @@ def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):
         decision_time_mode=scenario.arbiter.decision_time,
         fixed_decision_time=scenario.arbiter.fixed_decision_time,
         paper_decision_time=scenario.arbiter.paper_decision_time,
+        shortest_decision_time=fixation_time(scenario),
         spawn_cells=spawn_regions(scenario, shared.scene),
         camera_fov_y_deg=camera.focal.y,
         camera_aspect=camera.width / camera.height,

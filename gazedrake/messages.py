@@ -141,6 +141,9 @@ class ArmOutlook(Immutable):
     then_state: ArmState | None = None
     then_entity_id: int = -1
     then_at: float = float("inf")
+    working: bool = True
+    """False for the arm at rest of the single-arm task: it takes no
+    decision, and the gaze strategies leave it out."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "entity_id", int(self.entity_id))

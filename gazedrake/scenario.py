@@ -23,6 +23,7 @@ from pydrake.common.yaml import yaml_dump, yaml_dump_typed, yaml_load_typed
 from pydrake.systems.sensors import CameraConfig
 
 from gazedrake.decision.arbiter import DECISION_TIME_MODES
+from gazedrake.decision.goal_values import GOAL_CHOICES
 from gazedrake.decision.strategies import STRATEGY_NAMES
 from gazedrake.perception.observation_model import LearntSetting, read_learnt_setting
 from gazedrake.task_model import OPTION_MEAN_DURATIONS
@@ -98,6 +99,14 @@ class TaskConfig:
     seconds_per_trial: float = 300.0
     """Length of one trial on the simulator clock (s)."""
 
+    working_arms: list[str] = dc.field(
+        default_factory=lambda: ["right", "left"])
+    """The arms at work: both (the paper's task), or one ("right" or
+    "left") for the single-arm task of one motor system with several
+    goals: the other arm rests beside the table all trial (its policy
+    always waits, and the gaze strategies serve it nothing) and new
+    objects appear only on the working arm's side."""
+
 
 @dc.dataclass
 class ArmConfig:
@@ -160,7 +169,8 @@ class ArbiterConfig:
     "reward_horizon" (its value over both arms' next two decisions,
     without the winner's curse), "random"
     and "round_robin" (its baselines), "uncertainty", "reward_uncertainty",
-    "full_information", "static" (always the table centre), or
+    "full_information", "sprague_ballard" (Sprague and Ballard's expected
+    loss per goal), "static" (always the table centre), or
     "arm_targets" (scripted: each arm's target in turn)."""
 
     decision_time: str = "measured"
@@ -180,6 +190,13 @@ class ArbiterConfig:
 
     n_imaginary_observations: int = 20
     """Imaginary observations per candidate fixation (eq. 8)."""
+
+    sprague_ballard_fixation_time: float = 0.3
+    """Sprague and Ballard's fixed fixation duration (s; their model's
+    300 ms): a look of the "sprague_ballard" strategy holds the eyes on
+    the current fixation at least this long after its image is read, as
+    a decision time, before the next gaze shift starts (0 to 10 s; the
+    longer of this and the decision-time mode's charge)."""
 
 
 @dc.dataclass
@@ -240,6 +257,13 @@ class PolicyConfig:
     q_file: str = "models/arm_policy.npz"
     """The arm's learnt Q-values (``scripts/learn_policy.py``), relative to
     the repository root."""
+
+    goal_choice: str = "nearest"
+    """Which object on its side an arm moves to: "nearest" (the estimate
+    nearest the palm, the paper's task) or "value" (the goal of largest
+    expected discounted return under its belief: Q-MDP's value of the
+    grasp it leads to, discounted over the move; ``decision.goal_values``).
+    The gaze strategies predict the arm's next goal by the same rule."""
 
     calibration_grasps: bool = False
     """A calibration device, not a strategy: true makes an arm grasp
@@ -377,6 +401,11 @@ def _check_task(scenario):
     _check_between("task.seconds_per_trial", task.seconds_per_trial, 0.0,
                    MAX_TRIAL_SECONDS, " s")
     _check_positive("task.max_objects", task.max_objects)
+    arms = task.working_arms
+    if not arms or len(set(arms)) != len(arms) or not set(arms) <= {
+            "right", "left"}:
+        raise ScenarioError("task.working_arms must be [right, left], "
+                            f"[right] or [left]; got {arms}")
     if not 0 <= task.initial_objects <= task.max_objects:
         raise ScenarioError("task.initial_objects must be in "
                             f"[0, task.max_objects], got "
@@ -480,6 +509,11 @@ def _check_decisions(scenario):
     _check_choice("perception.mode", scenario.perception.mode,
                   PERCEPTION_MODES)
     _check_choice("policy.name", scenario.policy.name, POLICY_NAMES)
+    _check_choice("policy.goal_choice", scenario.policy.goal_choice,
+                  GOAL_CHOICES)
+    _check_between("arbiter.sprague_ballard_fixation_time",
+                   scenario.arbiter.sprague_ballard_fixation_time, 0.0, 10.0,
+                   " s")
     _check_positive("arbiter.n_imaginary_observations",
                     scenario.arbiter.n_imaginary_observations)
 

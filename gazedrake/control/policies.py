@@ -14,6 +14,7 @@ import dataclasses as dc
 
 import numpy as np
 
+from gazedrake.decision import goal_values
 from gazedrake.decision.qmdp import SuccessModel, location_probability, option_values
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet
@@ -28,13 +29,45 @@ from gazedrake.task_model import (
 )
 
 
+@dc.dataclass(frozen=True)
+class ValueGoals:
+    """Goal choice by value (``decision.goal_values``): the object of
+    largest expected discounted return under its belief, with the arms'
+    learnt ``q``, their ``success`` model, the moveToObject duration
+    ``move_duration`` (s, Table II's mean: the same for every goal, as the
+    arm controller times it) and the SMDP's ``gamma`` and ``step_reward``."""
+
+    q: np.ndarray
+    success: SuccessModel
+    move_duration: float
+    gamma: float
+    step_reward: float = -1.0
+
+    def values(self, objects: list) -> np.ndarray:
+        """V(g) of each belief of ``objects``."""
+        p = np.array([location_probability(e, self.success) for e in objects])
+        return goal_values.goal_values(self.q, p, np.full(len(objects), self.move_duration),
+                                       self.gamma, self.step_reward)
+
+    def choose(self, objects: list, palm):
+        """The goal of largest value, ties to the one nearest ``palm``."""
+        distances = [np.linalg.norm(e.mean - palm[:2]) for e in objects]
+        return objects[goal_values.best_goal(self.values(objects), distances)]
+
+
 class SideAssignment:
     """Which entities belong to which arm: containers by their side,
-    objects by the side of the table centre line their estimate lies on."""
+    objects by the side of the table centre line their estimate lies on;
+    and which of its side's objects an arm moves to next (``goal``): the
+    nearest (the paper's task) or, with ``value_goals``, the one of largest
+    value. The arms' policies and the outlook they publish for the gaze
+    all ask ``goal``, so the gaze predicts the goal the arm will take."""
 
-    def __init__(self, *, table_centre_y: float, container_ids: dict):
+    def __init__(self, *, table_centre_y: float, container_ids: dict,
+                 value_goals: ValueGoals | None = None):
         self._centre_y = table_centre_y
         self._containers = container_ids
+        self._value_goals = value_goals
 
     def container(self, beliefs: BeliefSet, side):
         return beliefs.get(self._containers[side])
@@ -45,6 +78,29 @@ class SideAssignment:
         return min(self.objects(beliefs, side), default=None,
                    key=lambda e: np.linalg.norm(e.mean - palm[:2]))
 
+    @property
+    def keeps_target(self) -> bool:
+        """Whether a new moveToObject keeps the arm's current target while
+        it is still believed on the side (the nearest-object rule) rather
+        than choosing among all goals again (by value: every moveToObject
+        is a choice of goal)."""
+        return self._value_goals is None
+
+    def next_target(self, beliefs: BeliefSet, side, target_id: int, palm):
+        """The object a new moveToObject aims at: the current target when
+        kept (``keeps_target``), else ``goal``; None when none is known."""
+        if self.keeps_target and any(o.entity_id == target_id for o in self.objects(beliefs, side)):
+            return beliefs.get(target_id)
+        return self.goal(beliefs, side, palm)
+
+    def goal(self, beliefs: BeliefSet, side, palm):
+        """The object on ``side`` the arm moves to next from ``palm``, or
+        None: the nearest, or the one of largest value (``ValueGoals``)."""
+        if self._value_goals is None:
+            return self.nearest_object(beliefs, side, palm)
+        objects = self.objects(beliefs, side)
+        return self._value_goals.choose(objects, palm) if objects else None
+
     def objects(self, beliefs: BeliefSet, side) -> list:
         sign = SIDE_Y_DIRECTION[side]
         return [e for e in beliefs.of_kind("object") if not e.held
@@ -53,7 +109,8 @@ class SideAssignment:
 
 class ScriptedPolicy:
     """moveToObject, graspObject, moveToContainer, releaseObject, again,
-    always to the nearest object on the arm's side; waits at the table's
+    always to the arm's next goal on its side (``SideAssignment.goal``:
+    the nearest object by default); waits at the table's
     rest point when there is nothing to pick."""
 
     def __init__(self, *, sides: SideAssignment):
@@ -65,9 +122,9 @@ class ScriptedPolicy:
         if arm.arm_position == ArmPosition.ON_OBJECT and beliefs.get(
                 arm.target_id) is not None:
             return Option.GRASP_OBJECT, arm.target_id
-        nearest = self._sides.nearest_object(beliefs, side, palm)
-        if nearest is not None:
-            return Option.MOVE_TO_OBJECT, nearest.entity_id
+        goal = self._sides.goal(beliefs, side, palm)
+        if goal is not None:
+            return Option.MOVE_TO_OBJECT, goal.entity_id
         if arm.arm_position != ArmPosition.ON_TABLE:
             return Option.MOVE_TO_TABLE, -1
         return None
@@ -136,9 +193,9 @@ def following_decision(state: ArmState, target_id: int,
     succeeds (the task's cycle): with an object in the hand or about to be
     grasped, the release over the container (graspObject if still to do,
     then moveToContainer); otherwise the grasp of the next object, which
-    the arm's own rule picks from the memory as it is (the current target
-    while still on the side, else the object nearest the palm: over the
-    container after a release). The delay sums the options' mean
+    the arm's own rule picks from the memory as it is
+    (``SideAssignment.next_target`` from the palm: over the container
+    after a release). The delay sums the options' mean
     ``durations``; the entity is -1 when the memory holds none."""
     d = np.asarray(durations, dtype=float)
     about_to_grasp = (state.arm_position == ArmPosition.ON_OBJECT
@@ -162,12 +219,8 @@ def _container_xy(sides, beliefs, side, palm) -> np.ndarray:
 def _next_grasp(sides, beliefs, side, target_id, delay, durations, from_xy) -> tuple:
     """The grasp decision on the object the arm would move to next."""
     grasp = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
-    objects = sides.objects(beliefs, side)
-    if any(o.entity_id == target_id for o in objects):
-        entity = target_id
-    else:
-        nearest = sides.nearest_object(beliefs, side, from_xy)
-        entity = -1 if nearest is None else nearest.entity_id
+    goal = sides.next_target(beliefs, side, target_id, from_xy)
+    entity = -1 if goal is None else goal.entity_id
     return grasp, entity, delay + durations[Option.MOVE_TO_OBJECT]
 
 
@@ -192,8 +245,10 @@ class QmdpPolicy:
     Table I state over the particle belief of the entity that gates it.
 
     tableStatus is "objects on table" when the memory holds an object on
-    the arm's side; the target object is the current one while it is still
-    believed on the side, else the nearest. Options need a known target
+    the arm's side; the target object is ``SideAssignment.next_target``:
+    the current one while it is still believed on the side, else the
+    nearest (by default), or the goal of largest value.
+    Options need a known target
     (moveToObject an object, moveToContainer the container): without one
     the arm goes to the rest point and waits there.
     """
@@ -238,14 +293,32 @@ class QmdpPolicy:
         if option in (Option.MOVE_TO_CONTAINER, Option.RELEASE_OBJECT):
             container = self._sides.container(beliefs, side)
             return None if container is None else container.entity_id
-        objects = self._sides.objects(beliefs, side)
-        if any(o.entity_id == arm.target_id for o in objects):
-            return arm.target_id
-        nearest = self._sides.nearest_object(beliefs, side, palm)
-        return None if nearest is None else nearest.entity_id
+        goal = self._sides.next_target(beliefs, side, arm.target_id, palm)
+        return None if goal is None else goal.entity_id
 
     @staticmethod
     def _rest(arm):
         if arm.arm_position != ArmPosition.ON_TABLE:
             return Option.MOVE_TO_TABLE, -1
+        return None
+
+
+class RestingPolicy:
+    """The arm at rest of the single-arm task (``task.working_arms``): it
+    never starts an option, so it stays where the trial starts it, beside
+    the table; its outlook says it is not at work, so the gaze strategies
+    serve it nothing."""
+
+    @staticmethod
+    def choose(side, arm, beliefs, palm):
+        return None
+
+    @staticmethod
+    def outlook(side, arm, beliefs, palm=None, durations=OPTION_MEAN_DURATIONS) -> ArmOutlook:
+        return ArmOutlook(side, arm.arm_state(TableStatus.EMPTY), working=False,
+                          decision_at=float("inf"))
+
+    @staticmethod
+    def success_probability(side, arm, beliefs):
+        """A resting arm predicts nothing."""
         return None

@@ -116,7 +116,7 @@ class GazeArbiter(LeafSystem):
     def __init__(self, *, strategy, decision_time_mode, fixed_decision_time,
                  spawn_cells, camera_fov_y_deg, camera_aspect, object_radius,
                  initial_objects, spawn_period,
-                 paper_decision_time=0.5):
+                 paper_decision_time=0.5, shortest_decision_time=0.0):
         """``spawn_cells`` maps each side to the centres (K, 3) of the equal
         cells that tile its spawn region, where new objects appear; the
         arbiter keeps, for each cell, how many objects had appeared (as far
@@ -124,7 +124,11 @@ class GazeArbiter(LeafSystem):
         ``object_radius`` at its centre was wholly inside the camera's view
         (``field_of_view.in_field_of_view``), as the triangulation needs an
         object clear of the image border. A look marks searched only the
-        cells it saw, so a view of part of a region leaves the rest stale."""
+        cells it saw, so a view of part of a region leaves the rest stale.
+        ``shortest_decision_time`` is the least a decision is charged,
+        whatever the mode: a strategy with a fixed fixation duration
+        (Sprague and Ballard's) holds the eyes on each fixation that
+        long."""
         super().__init__()
         self._initial_objects = initial_objects
         self._spawn_period = spawn_period
@@ -137,6 +141,7 @@ class GazeArbiter(LeafSystem):
         self._mode = decision_time_mode
         self._fixed = fixed_decision_time
         self._paper = paper_decision_time if strategy.deliberates else 0.0
+        self._shortest = shortest_decision_time
         self._beliefs = self.DeclareAbstractInputPort(
             "beliefs", Value(BeliefSet()))
         self._arms = {side: self.DeclareAbstractInputPort(
@@ -221,6 +226,8 @@ class GazeArbiter(LeafSystem):
         elapsed = wall_clock.perf_counter() - start
         charged = {"measured": elapsed, "fixed": self._fixed,
                    "zero": 0.0, "paper": self._paper}[self._mode]
+        if self._shortest > 0.0:
+            charged = max(charged, self._shortest)
         log.record(time, "decision", point=decision.point,
                    entity=decision.entity_id, values=decision.values,
                    decision_time=charged)

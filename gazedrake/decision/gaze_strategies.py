@@ -34,6 +34,14 @@ search point) and plain numbers for the log.
   without subtracting V^o.
 - ``full_information`` (Sprague & Ballard): like ``reward``, but a look makes
   p_location = 1 for the fixated entity only (no periphery, no noise).
+- ``sprague_ballard`` (Sprague and Ballard 2003, ``sprague_ballard``): one
+  module per goal of every working arm (each object on its side, its
+  container), each with its expected loss from uncertainty; the eyes go to
+  the belief mean of the module with the largest loss (a look is taken to
+  remove that module's uncertainty), or to the search point of largest
+  search value where an arm knows no goal and that is larger. It weighs no
+  imagined observation (``deliberates`` false); its fixed fixation
+  duration is the arbiter's (``arbiter.sprague_ballard_fixation_time``).
 
 Fallback of the value-based strategies (the paper is silent): when no look is
 expected to change any arm's value (every gain at most ``min_gain``), they
@@ -52,11 +60,12 @@ import numpy as np
 
 from gazedrake.decision import gaze_values as gv
 from gazedrake.decision import horizon_values as hv
+from gazedrake.decision import sprague_ballard as sb
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
-from gazedrake.task_model import HandStatus
+from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDE_Y_DIRECTION, HandStatus
 
 DEFAULT_MIN_GAIN = 1e-6
 """Gain (reward units) at or below which a look counts as worthless."""
@@ -116,6 +125,9 @@ class GazeProblem:
     diffusion_std: float = 0.01
     unseen_interval: float = 3.0
     last_visited: int = -1
+    table_centre_y: float = 0.0
+    """y of the table's centre line (m): an object whose belief mean lies on
+    an arm's side of it is a goal of that arm (``sprague_ballard``)."""
 
     def __post_init__(self) -> None:
         normalised = {
@@ -485,6 +497,52 @@ class HorizonRewardStrategy:
         return _choice(problem, fallback, {**log, "basis": "fallback"})
 
 
+def module_losses(problem: GazeProblem) -> list[tuple[str, int, float]]:
+    """(arm side, entity id, loss) of every Sprague-Ballard module: each
+    working arm's container and every object whose belief mean lies on its
+    side (``sprague_ballard.module_loss``)."""
+    modules = []
+    for arm in problem.arms:
+        direction = SIDE_Y_DIRECTION[arm.side]
+        for belief in problem.beliefs:
+            own = (belief.entity_id == CONTAINER_ENTITY_IDS[arm.side] if belief.kind == "container"
+                   else direction * (belief.mean[1] - problem.table_centre_y) > 0)
+            if own:
+                loss = sb.module_loss(problem.q, sb.acting_state(belief.kind), belief.particles,
+                                      belief.weights, belief.kind, problem.sensitivity)
+                modules.append((arm.side, belief.entity_id, loss))
+    return modules
+
+
+class SpragueBallardStrategy:
+    """``sprague_ballard``: the module (goal) with the largest expected loss
+    from uncertainty, its belief mean fixated; the best search point when
+    its search value is larger; the stalest search point when nothing has
+    value (see the module docstring)."""
+
+    name = "sprague_ballard"
+    deliberates = False
+
+    def __init__(self, min_gain: float = DEFAULT_MIN_GAIN):
+        self.min_gain = min_gain
+
+    def decide(self, problem: GazeProblem) -> GazeChoice:
+        _check_candidates(problem)
+        modules = module_losses(problem)
+        search = hv.search_values(problem)
+        log = {"strategy": self.name, "losses": [[side, entity, float(loss)] for side, entity, loss in modules]}
+        best_loss = max((loss for *_, loss in modules), default=0.0)
+        best_search = float(search.max()) if search.size else 0.0
+        if max(best_loss, best_search) <= self.min_gain:
+            fallback = _stalest_search(problem) if problem.search_points.shape[0] else 0
+            return _choice(problem, fallback, {**log, "basis": "fallback"})
+        if best_search > best_loss:
+            return _choice(problem, len(problem.beliefs) + int(np.argmax(search)), {**log, "basis": "search"})
+        entity = next(entity for *_, entity, loss in modules if loss == best_loss)
+        candidate = int(np.flatnonzero(problem.entity_ids == entity)[0])
+        return _choice(problem, candidate, {**log, "basis": "value"})
+
+
 STRATEGIES = {
     "reward": RewardStrategy,
     "reward_horizon": HorizonRewardStrategy,
@@ -493,6 +551,7 @@ STRATEGIES = {
     "uncertainty": UncertaintyStrategy,
     "reward_uncertainty": RewardUncertaintyStrategy,
     "full_information": FullInformationStrategy,
+    "sprague_ballard": SpragueBallardStrategy,
     "static": StaticStrategy,
 }
 """Strategy name (as in the Scenario) -> class; every class builds with no arguments."""

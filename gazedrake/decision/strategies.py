@@ -80,10 +80,13 @@ class ProblemSettings:
     diffusion_std: float = 0.01
     unseen_interval: float = 3.0
     """The memory's unseen-diffusion rule (``perception``)."""
+    table_centre_y: float = 0.0
+    """y of the table's centre line (m), which parts the arms' goals."""
 
 
 class ProblemStrategy:
-    """A ``gaze_strategies`` strategy behind the arbiter's interface."""
+    """A ``gaze_strategies`` strategy behind the arbiter's interface; an
+    arm at rest (``ArmOutlook.working`` false) is left out of its problem."""
 
     def __init__(self, *, name, settings: ProblemSettings):
         self._strategy = STRATEGIES[name]()
@@ -100,7 +103,7 @@ class ProblemStrategy:
         beliefs = inputs.beliefs
         return GazeProblem(
             time=inputs.time,
-            arms=tuple(inputs.arms.values()),
+            arms=tuple(arm for arm in inputs.arms.values() if arm.working),
             beliefs=tuple(b for b in beliefs.entities if not b.held),
             search_points=s.search_points,
             spawn_staleness=inputs.spawn_unseen,
@@ -113,7 +116,7 @@ class ProblemStrategy:
             fixation_cycle_time=s.fixation_cycle_time, discount=s.discount,
             decision_count=inputs.decision_count,
             diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval,
-            last_visited=inputs.last_visited)
+            last_visited=inputs.last_visited, table_centre_y=s.table_centre_y)
 
     def decide(self, inputs: DecisionInputs) -> GazeChoice:
         return self._strategy.decide(self.problem(inputs))

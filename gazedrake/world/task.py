@@ -38,6 +38,9 @@ class TaskRules:
     min_spacing: float
     grasp_height: float
     """Height of the palm centre above a held object's centre."""
+    spawn_sides: tuple = (0, 1)
+    """Indices (into ``SIDES``) of the sides whose regions new objects
+    appear in: both, or the working arm's alone in the single-arm task."""
 
     def object_height(self) -> float:
         return self.table_height + OBJECT_RADIUS
@@ -94,16 +97,26 @@ NO_ROOM = "no room in either spawn region"
 """Why ``spawn`` put no object on the table."""
 
 
+def _spawn_order(rules: TaskRules, rng) -> tuple:
+    """The sides a new object tries, in order: a random one of the two,
+    then the other; only the one side of ``rules.spawn_sides`` when it
+    names one (no draw)."""
+    if len(rules.spawn_sides) == 1:
+        return tuple(rules.spawn_sides)
+    first = int(rng.integers(2))
+    return first, 1 - first
+
+
 def spawn(world: WorldState, rules: TaskRules, rng):
     """Puts a new object on a random side, or on the other side when the
-    first has no room; returns (world, slot, "") or, when it cannot,
+    first has no room (on the one side of ``rules.spawn_sides`` when it
+    names one); returns (world, slot, "") or, when it cannot,
     (world, -1, NO_FREE_SLOT or NO_ROOM)."""
     slot = free_slot(world)
     if slot < 0:
         return world, -1, NO_FREE_SLOT
-    first = int(rng.integers(2))
     on_table = world.positions[world.objects_with(ObjectStatus.ON_TABLE)]
-    for side_index in (first, 1 - first):
+    for side_index in _spawn_order(rules, rng):
         point = _spawn_point(rules, rng, SIDES[side_index], on_table)
         if point is not None:
             break

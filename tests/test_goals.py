@@ -1,0 +1,230 @@
+"""Arms that choose among goals (issue 19): goal choice by value, Sprague
+and Ballard's loss from uncertainty and their gaze strategy, the single-arm
+task, and the default task unchanged."""
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+from conftest import deterministic_scenario
+
+from gazedrake.control.arm_option_controller import IDLE, ArmControllerState
+from gazedrake.control.policies import QmdpPolicy, SideAssignment, ValueGoals, arm_outlook
+from gazedrake.decision import goal_values, sprague_ballard
+from gazedrake.decision.gaze_strategies import GazeProblem, SpragueBallardStrategy, module_losses
+from gazedrake.decision.qmdp import SuccessModel
+from gazedrake.messages import ArmOutlook
+from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.task_model import N_OPTIONS, N_STATES, ArmPosition, HandStatus, Option, TableStatus
+from gazedrake.trial import RunTrial
+
+GAMMA, MOVE = 0.9, 2.65
+SUCCESS = SuccessModel(sensitivity=0.01)
+
+
+def _q_table():
+    """Q-values where the grasp decision's row is, by option: moveToObject
+    -3, moveToTable -3.5, moveToContainer -3.5, graspObject -1,
+    releaseObject -5 (the row's minimum: a failed grasp is worth -5); the
+    release decision's row: releaseObject -1, the rest -2 and -6."""
+    q = np.full((N_STATES, N_OPTIONS), -4.0)
+    grasp = goal_values.ARRIVAL_STATE.index
+    q[grasp] = [-3.0, -3.5, -3.5, -1.0, -5.0]
+    release = sprague_ballard.RELEASE_STATE.index
+    q[release] = [-2.0, -2.0, -2.0, -6.0, -1.0]
+    return q
+
+
+Q = _q_table()
+
+
+def _object(entity_id, centre, inside, n=200):
+    """An object belief of ``n`` equal particles: a share ``inside`` of
+    them at ``centre``, the rest 5 cm either side of it in x (as many on
+    each), so the mean is ``centre`` and a grasp aimed there succeeds
+    with mass ``inside``."""
+    n_in = int(round(inside * n))
+    offsets = np.zeros((n, 2))
+    offsets[n_in::2, 0] = 0.05
+    offsets[n_in + 1::2, 0] = -0.05
+    return EntityBelief(entity_id, "object", 0.02, np.asarray(centre, dtype=float) + offsets,
+                        np.full(n, 1.0 / n), 0.0, 0.0)
+
+
+def test_goal_values_by_hand():
+    """V(g) = -1 + 0.9**2.65 * max_o eq. 3 at the grasp decision: with
+    p = 1 the grasp is worth -1; with p = 0.3 it is 0.3 * -1 + 0.7 * -5 =
+    -3.8, below moveToObject's -3."""
+    values = goal_values.goal_values(Q, np.array([0.3, 1.0]), np.array([MOVE, MOVE]), GAMMA)
+    discount = GAMMA ** MOVE
+    np.testing.assert_allclose(values, [-1 - 3.0 * discount, -1 - 1.0 * discount], rtol=0, atol=1e-12)
+    # a longer move is discounted more: p = 0.9 at 2.65 s vs 5 s
+    slow = goal_values.goal_values(Q, np.array([0.9, 0.9]), np.array([MOVE, 5.0]), GAMMA)
+    expected = -1 + GAMMA ** np.array([MOVE, 5.0]) * (0.9 * -1 + 0.1 * -5)
+    np.testing.assert_allclose(slow, expected, rtol=0, atol=1e-12)
+
+
+def test_best_goal_takes_the_largest_value_and_breaks_ties_by_distance():
+    assert goal_values.best_goal(np.array([-3.0, -2.0]), np.array([0.05, 0.20])) == 1
+    assert goal_values.best_goal(np.array([-2.0, -2.0]), np.array([0.20, 0.05])) == 1
+    assert goal_values.best_goal(np.array([-2.0, -2.0]), np.array([0.05, 0.05])) == 0
+    with pytest.raises(ValueError):
+        goal_values.best_goal(np.array([]), np.array([]))
+
+
+@pytest.fixture
+def near_wide_far_tight():
+    """From a palm at (0.27, -0.05): a near object (3 cm) of which a grasp
+    at its mean succeeds with mass 0.3, a far one (12 cm) known exactly."""
+    near = _object(5, (0.27, -0.08), inside=0.3)
+    far = _object(6, (0.27, -0.17), inside=1.0)
+    return BeliefSet((near, far), 1), np.array([0.27, -0.05, 0.1])
+
+
+def _sides(value: bool):
+    goals = ValueGoals(q=Q, success=SUCCESS, move_duration=MOVE, gamma=GAMMA) if value else None
+    return SideAssignment(table_centre_y=0.0, container_ids={"right": 0, "left": 1}, value_goals=goals)
+
+
+def test_value_goal_choice_takes_the_tight_far_object_over_the_wide_near_one(near_wide_far_tight):
+    beliefs, palm = near_wide_far_tight
+    assert _sides(value=False).goal(beliefs, "right", palm).entity_id == 5
+    assert _sides(value=True).goal(beliefs, "right", palm).entity_id == 6
+    values = _sides(value=True)._value_goals.values(list(beliefs.entities))
+    discount = GAMMA ** MOVE
+    np.testing.assert_allclose(values, [-1 - 3.0 * discount, -1 - 1.0 * discount], atol=1e-12)
+
+
+def test_the_policy_and_its_outlook_take_the_same_goal(near_wide_far_tight):
+    """The arm moves to the goal its outlook predicts, the one the gaze
+    strategies value (``then_entity_id`` after a release; the arm's own
+    choice when idle on the table)."""
+    beliefs, palm = near_wide_far_tight
+    for value, expected in ((False, 5), (True, 6)):
+        sides = _sides(value)
+        policy = QmdpPolicy(q=Q, sides=sides, success=SUCCESS)
+        arm = ArmControllerState(phase=IDLE, arm_position=ArmPosition.ON_TABLE, hand_status=HandStatus.EMPTY)
+        assert policy.choose("right", arm, beliefs, palm) == (Option.MOVE_TO_OBJECT, expected)
+        outlook = arm_outlook("right", arm, beliefs, sides, palm)
+        assert outlook.then_entity_id == expected
+
+
+def test_sprague_ballard_loss_by_hand():
+    """Grasp decision, no reach error, p_true = 1, best value on the truth
+    -1. With mass 0.75 under the aim the arm grasps (0.75 * -1 + 0.25 * -5
+    = -2 > -3): the particles off the aim lose 4, so the loss is 1. With
+    mass 0.25 it moves again (-3 > -4): every particle loses 2."""
+    for inside, expected in ((0.75, 1.0), (0.25, 2.0)):
+        belief = _object(5, (0.27, -0.1), inside=inside)
+        loss = sprague_ballard.module_loss(Q, sprague_ballard.GRASP_STATE, belief.particles,
+                                           belief.weights, "object", SUCCESS)
+        assert loss == pytest.approx(expected, abs=1e-12)
+
+
+@pytest.mark.parametrize("kind, reach_error", [("object", 0.0), ("object", 0.003), ("container", 0.003)])
+def test_sprague_ballard_loss_is_zero_when_the_belief_is_exact(kind, reach_error):
+    particles = np.tile([0.27, -0.1], (50, 1))
+    success = SuccessModel(sensitivity=0.01, reach_error_std=reach_error)
+    loss = sprague_ballard.module_loss(Q, sprague_ballard.acting_state(kind), particles, np.full(50, 0.02),
+                                       kind, success)
+    assert loss == 0.0
+
+
+def test_sprague_ballard_loss_grows_with_the_spread():
+    rng = np.random.default_rng(0)
+    success = SuccessModel(sensitivity=0.01, reach_error_std=0.003)
+    losses = [sprague_ballard.module_loss(Q, sprague_ballard.GRASP_STATE,
+                                          [0.27, -0.1] + spread * rng.standard_normal((500, 2)),
+                                          np.full(500, 1 / 500), "object", success)
+              for spread in (0.001, 0.005, 0.02)]
+    assert 0.0 <= losses[0] < losses[1] < losses[2]
+
+
+def _sb_problem(beliefs, arms):
+    region = np.column_stack([np.full(16, 0.27), np.linspace(-0.16, -0.04, 16), np.zeros(16)])
+    regions = {"right": region, "left": region * [1, -1, 1]}
+    return GazeProblem(time=5.0, arms=tuple(arms), beliefs=tuple(beliefs),
+                       search_points=np.array([[0.27, 0.0, 0.02]]),
+                       spawn_staleness={side: np.zeros(16) for side in regions}, spawn_regions=regions,
+                       container_places={"right": np.array([0.24, -0.24, 0.015]),
+                                         "left": np.array([0.24, 0.24, 0.015])},
+                       eye_position=np.array([0.06, -0.03, 0.34]), q=Q, model=None,
+                       rng=np.random.default_rng(0), sensitivity=SUCCESS)
+
+
+def test_sprague_ballard_looks_at_the_module_of_largest_loss():
+    """One module per goal of each working arm (objects by the side of the
+    centre line, each arm's own container); the eyes go to the largest
+    loss's belief mean. A resting arm's side is no one's."""
+    right_arm = ArmOutlook("right", goal_values.ARRIVAL_STATE, entity_id=5)
+    left_arm = ArmOutlook("left", goal_values.ARRIVAL_STATE, entity_id=7)
+    beliefs = [_object(5, (0.27, -0.1), inside=0.75), _object(6, (0.27, -0.15), inside=1.0),
+               _object(7, (0.27, 0.1), inside=0.25)]
+    problem = _sb_problem(beliefs, [right_arm, left_arm])
+    assert [(side, entity) for side, entity, _ in module_losses(problem)] == [("right", 5), ("right", 6),
+                                                                                ("left", 7)]
+    choice = SpragueBallardStrategy().decide(problem)
+    assert choice.entity_id == 7 and choice.values["basis"] == "value"
+    np.testing.assert_allclose(choice.point[:2], [0.27, 0.1], atol=1e-12)
+    alone = SpragueBallardStrategy().decide(_sb_problem(beliefs, [right_arm]))
+    assert alone.entity_id == 5
+
+
+def test_the_single_arm_task_runs_end_to_end():
+    """One arm at rest, the other working its side's objects, which appear
+    on its side only, goals chosen by value, Sprague and Ballard's gaze."""
+    scenario = deterministic_scenario(seconds_per_trial=40.0, working_arms=["right"])
+    scenario.perception.detector = "projection"
+    scenario.policy.goal_choice = "value"
+    scenario.arbiter.strategy = "sprague_ballard"
+    result = RunTrial(scenario)
+    options = result.log.of_kind("option_start")
+    assert options and {o["arm"] for o in options} == {"right"}
+    assert result.summary["objects_placed"] >= 1
+    spawns = result.log.of_kind("spawn")
+    assert spawns and {s["side"] for s in spawns} == {"right"}
+    decisions = result.log.of_kind("decision")
+    assert decisions and all(d["decision_time"] >= 0.3 for d in decisions)
+
+
+DEFAULT_TRIAL_DIGEST = (293, "06fd0ff8a9ed7336a7687dcdfadb6e272376752c40deea839fba8c58dd405cf3")
+"""Events and sha256 of the events of the default 30 s trial (projection
+detector, zero decision time, seed 0) at d40fe24, before goals could be
+chosen: the default (nearest goals, both arms, the paper's strategies)
+must keep them bit for bit."""
+
+
+def test_the_default_task_keeps_its_trial_log():
+    scenario = deterministic_scenario(seconds_per_trial=30.0)
+    scenario.perception.detector = "projection"
+    events = RunTrial(scenario).log.events
+    digest = hashlib.sha256(json.dumps(events, sort_keys=True).encode()).hexdigest()
+    assert (len(events), digest) == DEFAULT_TRIAL_DIGEST
+
+
+def test_goal_choice_and_working_arms_are_checked():
+    from gazedrake.scenario import ScenarioError, ValidateScenario
+    for field, value in (("goal_choice", "farthest"),):
+        scenario = deterministic_scenario()
+        setattr(scenario.policy, field, value)
+        with pytest.raises(ScenarioError, match="policy.goal_choice"):
+            ValidateScenario(scenario)
+    for arms in ([], ["right", "right"], ["middle"]):
+        scenario = deterministic_scenario(working_arms=arms)
+        with pytest.raises(ScenarioError, match="task.working_arms"):
+            ValidateScenario(scenario)
+    scenario = deterministic_scenario()
+    scenario.arbiter.sprague_ballard_fixation_time = -0.1
+    with pytest.raises(ScenarioError, match="sprague_ballard_fixation_time"):
+        ValidateScenario(scenario)
+
+
+def test_a_resting_arm_publishes_that_it_is_not_at_work():
+    from gazedrake.control.policies import RestingPolicy
+    arm = ArmControllerState()
+    assert RestingPolicy.choose("left", arm, BeliefSet(), np.zeros(3)) is None
+    outlook = RestingPolicy.outlook("left", arm, BeliefSet())
+    assert not outlook.working and outlook.entity_id == -1 and not outlook.needs_search
+    assert outlook.state.table_status == TableStatus.EMPTY
