@@ -2,7 +2,7 @@
 
 Usage:
     python scripts/run_experiment.py
-        --study fig5|map|hand_eye|paper|noise|fov|decision_time|all
+        --study fig5|map|hand_eye|goals|paper|noise|fov|decision_time|all
         [--trials N] [--duration S] [--workers W] [--scheduler ADDRESS]
         [--output DIR] [--results DIR] [--seed N]
         [--extra-strategies NAME ...] [--no-oracle] [--sensitivities M ...]
@@ -33,6 +33,14 @@ results/<study>):
                    the hand's arrival and the grasp's end, from the event
                    logs of the fig5 trials (runs any fig5 trial missing
                    from its output folder, default out/experiments/fig5).
+    goals          arms that choose among goals (issue 19): reward,
+                   reward_horizon, sprague_ballard, random and round_robin
+                   (or --strategies) x goal choice nearest and value x both
+                   arms and the right arm alone (the left at rest) x 1 and
+                   2 cm, 15 trials of 300 s each, at the scenario's
+                   deterministic per-strategy decision time; its summary
+                   also tests each strategy's value-chosen goals against
+                   its nearest ones.
 
 Other studies (their files stay in the output folder):
     paper          the paper's comparison (section III, Fig. 5): reward,
@@ -56,7 +64,7 @@ Holm-corrected p over the study's family), a figure (paper: objects
 placed per strategy grouped by sensitivity, as Fig. 5; sweeps: objects
 placed against the swept value), logs/ (each trial's event log, gzipped
 JSON) and base_scenario.yaml. Prints the Markdown table at the end.
---report-only (fig5, map) rewrites the result files from the results.csv
+--report-only (fig5, map, goals) rewrites the result files from the results.csv
 in --results without running a trial.
 
 Exit codes: 0 done; 1 every trial of a study failed; 2 bad arguments or
@@ -89,7 +97,7 @@ from gazedrake.scenario import (
     learnt_setting,
 )
 
-RESULT_STUDIES = ("fig5", "map", "hand_eye")
+RESULT_STUDIES = ("fig5", "map", "hand_eye", "goals")
 """The studies whose small result files go to --results."""
 STUDIES = ("paper", "noise", "fov", "decision_time")
 """The studies "all" runs."""
@@ -141,7 +149,8 @@ def _parser():
     parser.add_argument("--strategies", nargs="+", choices=STRATEGY_NAMES,
                         metavar="NAME",
                         help="strategies of a sweep or map (default reward "
-                        "random round_robin), or a subset of fig5's")
+                        "random round_robin), or a subset of fig5's or "
+                        "goals'")
     parser.add_argument("--sensitivities", nargs="+", type=float,
                         metavar="M", help="grasp sensitivities in m "
                         "(default: 0.01 0.02 for paper, 0.01 for sweeps)")
@@ -182,7 +191,7 @@ def _parser():
     parser.add_argument("--no-logs", action="store_true",
                         help="do not keep each trial's event log")
     parser.add_argument("--report-only", action="store_true",
-                        help="fig5/map: rewrite the result files from the "
+                        help="fig5/map/goals: rewrite the result files from the "
                         "results.csv in --results (default results/<study>) "
                         "without running any trial")
     parser.add_argument("--no-progress", action="store_true")
@@ -216,8 +225,8 @@ def _arguments(argv):
                     and (value > 0 or name == "noises")):
                 parser.error(f"--{name} must be positive numbers, got "
                              f"{value}")
-    if args.report_only and args.study not in ("fig5", "map"):
-        parser.error("--report-only: only the fig5 and map studies (the "
+    if args.report_only and args.study not in ("fig5", "map", "goals"):
+        parser.error("--report-only: only the fig5, map and goals studies (the "
                      "hand_eye study reads the trial logs)")
     if args.study == "hand_eye" and args.no_logs:
         parser.error("--no-logs: the hand_eye study reads the trial logs")
@@ -273,6 +282,8 @@ def _result_specs(study, args, base_yaml):
     grid = ex.ConditionGrid(
         sensitivities=tuple(args.sensitivities or ex.PAPER_SENSITIVITIES),
         trials=args.trials, base_seed=args.seed, duration=args.duration)
+    if study == "goals":
+        return grid.goals(args.strategies)
     return grid.fig5(args.decision_times, args.strategies,
                      oracle=not args.no_oracle)
 
@@ -380,7 +391,7 @@ def run_study(study, args, base_yaml, output: Path):
 
 
 def _write_results(study, args, rows, output, trials):
-    """The small result files of a fig5, map or hand_eye study."""
+    """The small result files of a fig5, map, hand_eye or goals study."""
     folder = args.results or Path("results") / study
     length = f"{trials} trials of {args.duration:g} s per condition"
     if study == "fig5":
@@ -389,6 +400,9 @@ def _write_results(study, args, rows, output, trials):
     elif study == "map":
         studies.write_map(rows, folder, f"Where reward-based gaze helps "
                           f"({length}, {args.detector} detector)")
+    elif study == "goals":
+        studies.write_goals(rows, folder, f"Arms that choose among goals "
+                            f"({length})")
     else:
         studies.write_hand_eye(rows, output / "logs", folder,
                                f"Hand-eye timing ({length})")
@@ -396,7 +410,7 @@ def _write_results(study, args, rows, output, trials):
 
 
 def report_only(args) -> int:
-    """Rewrites a fig5 or map study's result files from its results.csv,
+    """Rewrites a fig5, map or goals study's result files from its results.csv,
     running nothing."""
     path = (args.results or Path("results") / args.study) / "results.csv"
     rows = ex.read_rows(path)

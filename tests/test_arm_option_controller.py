@@ -26,6 +26,10 @@ class GoToObjectPolicy:
             return Option.MOVE_TO_OBJECT, OBJECT_ID
         return None
 
+    @staticmethod
+    def choice_record(side, option, beliefs, palm):
+        return {}
+
 
 OBJECT_SLOT = OBJECT_ID - 2
 """The pool slot of entity 5 (the containers are entities 0 and 1)."""
@@ -141,6 +145,10 @@ class GraspObjectPolicy:
         if arm.option_count == 0:
             return Option.GRASP_OBJECT, OBJECT_ID
         return None
+
+    @staticmethod
+    def choice_record(side, option, beliefs, palm):
+        return {}
 
     def success_probability(self, side, arm, beliefs):
         return None

@@ -187,6 +187,8 @@ def test_the_single_arm_task_runs_end_to_end():
     assert spawns and {s["side"] for s in spawns} == {"right"}
     decisions = result.log.of_kind("decision")
     assert decisions and all(d["decision_time"] >= 0.3 for d in decisions)
+    moves = [o for o in options if o["option"] == "moveToObject"]
+    assert moves and all("nearest_goal" in o for o in moves)
 
 
 DEFAULT_TRIAL_DIGEST = (293, "06fd0ff8a9ed7336a7687dcdfadb6e272376752c40deea839fba8c58dd405cf3")
@@ -228,3 +230,42 @@ def test_a_resting_arm_publishes_that_it_is_not_at_work():
     outlook = RestingPolicy.outlook("left", arm, BeliefSet())
     assert not outlook.working and outlook.entity_id == -1 and not outlook.needs_search
     assert outlook.state.table_status == TableStatus.EMPTY
+
+
+def test_the_goals_grid_pairs_every_strategy_task_and_sensitivity():
+    from gazedrake.experiment import specs
+    built = specs.ConditionGrid(trials=3, base_seed=10, duration=5.0).goals()
+    assert len(built) == len(specs.GOALS_STRATEGIES) * len(specs.GOALS_TASKS) * 2 * 3
+    groups = {}
+    for spec in built:
+        groups.setdefault((spec.level, spec.sensitivity, spec.condition), []).append(spec.seed)
+    assert len(groups) == len(specs.GOALS_STRATEGIES) * len(specs.GOALS_TASKS) * 2
+    assert all(seeds == [10, 11, 12] for seeds in groups.values())
+    assert {s.condition for s in built} == set(specs.GOALS_STRATEGIES)
+    for level in specs.GOALS_TASKS:
+        spec = next(s for s in built if s.level == level and s.condition == "sprague_ballard")
+        scenario = specs.build_scenario(spec)
+        choice, arms = specs.goal_level_parts(level)
+        assert scenario.policy.goal_choice == choice
+        assert scenario.task.working_arms == (["right"] if arms == "right arm alone" else ["right", "left"])
+        assert scenario.arbiter.decision_time == "paper"
+        assert scenario.arbiter.strategy == "sprague_ballard"
+
+
+def test_the_goals_summary_tests_value_against_nearest_goals(tmp_path):
+    """Synthetic trials in which reward places one object more with value
+    goals than with nearest goals in every trial: the summary's own
+    section finds that difference, pair by pair."""
+    from gazedrake.experiment import specs, studies
+    rows = [{"condition": s, "strategy": s, "sensitivity": 0.01, "seed": k, "factor": specs.GOALS_FACTOR,
+             "level": level, "status": "ok",
+             "objects_placed": 5 + k % 3 + (1 if s == "reward" and level.startswith("value") else 0)}
+            for level in specs.GOALS_TASKS for s in specs.GOALS_STRATEGIES for k in range(6)]
+    paths = studies.write_goals(rows, tmp_path, "synthetic")
+    assert sorted(p.name for p in paths) == sorted(
+        "objects_placed_" + "_".join(level.replace(",", "").split()) + ".png" for level in specs.GOALS_TASKS)
+    summary = (tmp_path / "summary.md").read_text()
+    assert "| arms | both arms | 1 | reward, value goals vs reward, nearest goals | 6 | 1.00 |" in summary
+    assert "| arms | right arm alone | 1 | random, value goals vs random, nearest goals | 6 | 0.00 |" in summary
+    assert "sprague_ballard vs round_robin" in summary
+    assert (tmp_path / "results.csv").read_text().count("\n") == len(rows) + 1

@@ -269,7 +269,9 @@ class ArmOptionController(LeafSystem):
         log.record(time, "option_start", arm=self._side,
                    option=OPTION_NAMES[option], target=target_id, goal=goal,
                    duration=duration,
-                   **self._prediction(option, current, beliefs))
+                   **self._prediction(option, current, beliefs),
+                   **self._policy.choice_record(self._side, option, beliefs,
+                                                self.palm_position(q_now)))
         return dc.replace(
             current, phase=MOVING, option=int(option), target_id=target_id,
             t_start=time, t_end=time + duration, q_start=frozen_array(q_now),

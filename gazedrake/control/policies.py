@@ -93,6 +93,16 @@ class SideAssignment:
             return beliefs.get(target_id)
         return self.goal(beliefs, side, palm)
 
+    def goal_record(self, option, beliefs: BeliefSet, side, palm) -> dict:
+        """For the log of a moveToObject under goal choice by value, the
+        goal the nearest-object rule would have taken (``nearest_goal``),
+        so a study can count how often value changes the goal; nothing
+        otherwise (the default log is unchanged)."""
+        if self._value_goals is None or option != Option.MOVE_TO_OBJECT:
+            return {}
+        nearest = self.nearest_object(beliefs, side, palm)
+        return {} if nearest is None else {"nearest_goal": nearest.entity_id}
+
     def goal(self, beliefs: BeliefSet, side, palm):
         """The object on ``side`` the arm moves to next from ``palm``, or
         None: the nearest, or the one of largest value (``ValueGoals``)."""
@@ -137,6 +147,10 @@ class ScriptedPolicy:
     def success_probability(side, arm, beliefs):
         """The scripted sequence predicts nothing."""
         return None
+
+    def choice_record(self, side, option, beliefs, palm) -> dict:
+        """What the log keeps of the choice (``SideAssignment.goal_record``)."""
+        return self._sides.goal_record(option, beliefs, side, palm)
 
     def _carry(self, side, arm, beliefs):
         container = self._sides.container(beliefs, side)
@@ -267,6 +281,10 @@ class QmdpPolicy:
         return 1.0 if gate < 0 else location_probability(
             beliefs.get(gate), self._success)
 
+    def choice_record(self, side, option, beliefs, palm) -> dict:
+        """What the log keeps of the choice (``SideAssignment.goal_record``)."""
+        return self._sides.goal_record(option, beliefs, side, palm)
+
     def arm_state(self, side, arm, beliefs) -> ArmState:
         return arm.arm_state(table_status(self._sides, beliefs, side,
                                           arm.hand_status))
@@ -322,3 +340,8 @@ class RestingPolicy:
     def success_probability(side, arm, beliefs):
         """A resting arm predicts nothing."""
         return None
+
+    @staticmethod
+    def choice_record(side, option, beliefs, palm) -> dict:
+        """A resting arm chooses nothing."""
+        return {}

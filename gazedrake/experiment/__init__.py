@@ -16,7 +16,7 @@ two-tailed unpaired t-tests. The modules, by concern:
 - ``statistics``: means and confidence intervals, Welch and paired tests,
   Holm-corrected over a study's family;
 - ``report`` and ``figures``: the Markdown summary and the plots;
-- ``studies``: the result files of the fig5, map and hand_eye studies;
+- ``studies``: the result files of the fig5, map and hand_eye studies and the goals study;
 - ``hand_eye``: gaze and hand timing per reach from the trial logs.
 """
 

@@ -22,6 +22,7 @@ def _colours(conditions):
              "round_robin": palette[2], "uncertainty": palette[4],
              "reward_uncertainty": palette[5],
              "full_information": palette[6], "reward_horizon": palette[9], ORACLE_CONDITION: (0.45,) * 3,
+             "sprague_ballard": palette[3],
              "arm_targets": palette[8]}
     return {c: fixed.get(c, palette[(i + 3) % 10])
             for i, c in enumerate(conditions)}

@@ -155,6 +155,44 @@ class ConditionGrid:
                     MAP_FACTOR, map_level(fov, noise))]
 
 
+    def goals(self, strategies=None) -> list[TrialSpec]:
+        """Arms that choose among goals (issue 19): every strategy of
+        ``GOALS_STRATEGIES`` (or ``strategies``) at every sensitivity,
+        under each task of ``GOALS_TASKS`` (goal choice nearest or value,
+        both arms or the single-arm task), at the scenario's deterministic
+        per-strategy decision time (``fig5_decision_times()[1]``: the
+        paper's 0.5 s for the deliberating strategies, Sprague and
+        Ballard's fixation duration for theirs). The grid's own
+        ``strategies`` are not used."""
+        timing = _decision_time_override(fig5_decision_times()[1])
+        return [s for level, task in GOALS_TASKS.items()
+                for strategy in strategies or GOALS_STRATEGIES
+                for s in self._specs(strategy, strategy, [timing, task], GOALS_FACTOR, level)]
+
+
+GOALS_STRATEGIES = ("reward", "reward_horizon", "sprague_ballard", "random", "round_robin")
+"""The gaze strategies of the goals study: the paper's rule, its horizon
+extension, Sprague and Ballard's, and the paper's baselines."""
+
+GOALS_FACTOR = "goal choice x arms"
+GOALS_TASKS = {
+    "nearest goals, both arms": "policy: {goal_choice: nearest}",
+    "value goals, both arms": "policy: {goal_choice: value}",
+    "nearest goals, right arm alone": "policy: {goal_choice: nearest}\ntask: {working_arms: [right]}",
+    "value goals, right arm alone": "policy: {goal_choice: value}\ntask: {working_arms: [right]}",
+}
+"""Level of the goals study -> the YAML of its task: goals chosen by the
+nearest estimate (the paper's task) or by value, with both arms or the
+right arm alone (the left at rest: one motor system with several goals,
+the case Sprague and Ballard's model was made for)."""
+
+
+def goal_level_parts(level: str) -> tuple[str, str]:
+    """(goal choice, arms) of a goals-study level, e.g. ("value", "both arms")."""
+    choice, arms = level.split(", ", 1)
+    return choice.split()[0], arms
+
+
 FIG5_STRATEGIES = ("reward", "reward_horizon", "random", "round_robin", "static",
                    "uncertainty", "reward_uncertainty", "full_information")
 """The gaze strategies of the Fig. 5 study, those the scenario offers: the

@@ -32,6 +32,7 @@ COMPARISON_FIELDS = GROUP_FIELDS[:3]
 FOCAL_COMPARISONS = {
     "reward": None,
     "reward_horizon": ("reward", "random", "round_robin"),
+    "sprague_ballard": ("reward_horizon", "random", "round_robin"),
 }
 """The strategies a study is about, each with the conditions it is tested
 against (None: every other condition of its level and sensitivity). A

@@ -1,5 +1,6 @@
-"""The small result files of the three studies of issue 9: the Fig. 5
-comparison, the map of where reward-based gaze helps, and hand-eye timing.
+"""The small result files of the three studies of issue 9 (the Fig. 5
+comparison, the map of where reward-based gaze helps, and hand-eye timing)
+and of the goals study of issue 19 (arms that choose among goals).
 
 Each ``write_*`` function takes a study's rows (and, for hand-eye, its
 event logs) and writes into a results folder (``results/<study>/``, which
@@ -16,9 +17,15 @@ import numpy as np
 
 from gazedrake.experiment import hand_eye
 from gazedrake.experiment.figures import plot_map, plot_paper
-from gazedrake.experiment.report import _p_text, _table, markdown_report
+from gazedrake.experiment.report import (
+    _p_text,
+    _table,
+    markdown_paired_tests,
+    markdown_report,
+    markdown_tests,
+)
 from gazedrake.experiment.results_file import CHECK_FIELD, COLUMNS
-from gazedrake.experiment.specs import charged_nothing, parse_map_level, run_level
+from gazedrake.experiment.specs import charged_nothing, goal_level_parts, parse_map_level, run_level
 from gazedrake.experiment.statistics import (
     COPIED_FROM,
     condition_order,
@@ -102,6 +109,65 @@ def write_fig5(rows, folder: Path, title: str) -> list[Path]:
         figures.append(figure)
     report = markdown_report(reported, title=title,
                              notes=shared_trials_text(reported))
+    report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
+    (folder / "summary.md").write_text(report + "\n")
+    write_trial_csv(rows, folder / "results.csv")
+    return figures
+
+
+def goal_choice_rows(rows) -> list[dict]:
+    """The rows of a goals study with the goal choice moved from the level
+    into the condition ("reward, value goals"), the level left naming the
+    arms: so that each strategy's value-chosen goals are tested against its
+    nearest ones, trial k against trial k."""
+    out = []
+    for r in rows:
+        choice, arms = goal_level_parts(r["level"])
+        out.append({**r, "condition": f"{r['condition']}, {choice} goals", "factor": "arms", "level": arms})
+    return out
+
+
+def goal_choice_family(rows) -> dict:
+    """Focal comparisons of ``goal_choice_rows``: each strategy with value
+    goals against itself with nearest goals."""
+    return {f"{s}, value goals": (f"{s}, nearest goals",)
+            for s in dict.fromkeys(r["strategy"] for r in rows)}
+
+
+def markdown_goal_choice(rows) -> str:
+    """The section of the goals summary that tests value against nearest
+    goals per strategy, with its own Holm family."""
+    relabelled = goal_choice_rows(rows)
+    tests = family_tests(relabelled, focal=goal_choice_family(rows))
+    if not tests:
+        return ""
+    return "\n".join([
+        "## Goals by value against nearest goals, per strategy", "",
+        "Each strategy with value-chosen goals against itself with nearest "
+        "goals (mean difference: value minus nearest), at both arms and "
+        "the right arm alone. Holm p: Holm-corrected over this section's "
+        f"family of {len(tests)} comparisons of each kind (one per strategy, "
+        "arms and sensitivity; one family per kind of test).", "",
+        "Two-tailed unpaired Welch t-tests:", "", markdown_tests(tests), "",
+        "Two-tailed paired tests (trial k against trial k, same seed):", "",
+        markdown_paired_tests(tests), ""])
+
+
+def write_goals(rows, folder: Path, title: str) -> list[Path]:
+    """summary.md (the strategies compared under each task of the goals
+    study, then value against nearest goals per strategy), one Fig.
+    5-style figure per task, results.csv."""
+    folder.mkdir(parents=True, exist_ok=True)
+    tests = family_tests(rows)
+    figures = []
+    for level in _levels(rows):
+        stats = condition_stats([r for r in rows if r["level"] == level])
+        if not any(e["n"] for e in stats):
+            continue
+        figure = folder / ("objects_placed_" + "_".join(level.replace(",", "").split()) + ".png")
+        plot_paper(stats, [t for t in tests if t["level"] == level], figure, f"{title}:\n{level}")
+        figures.append(figure)
+    report = markdown_report(rows, title=title) + "\n" + markdown_goal_choice(rows)
     report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
     (folder / "summary.md").write_text(report + "\n")
     write_trial_csv(rows, folder / "results.csv")
