@@ -2,6 +2,7 @@
 and Ballard's loss from uncertainty and their gaze strategy, the single-arm
 task, and the default task unchanged."""
 
+import dataclasses
 import hashlib
 import json
 
@@ -109,6 +110,20 @@ def test_the_policy_and_its_outlook_take_the_same_goal(near_wide_far_tight):
         assert policy.choose("right", arm, beliefs, palm) == (Option.MOVE_TO_OBJECT, expected)
         outlook = arm_outlook("right", arm, beliefs, sides, palm)
         assert outlook.then_entity_id == expected
+
+
+def test_a_grasp_takes_the_object_under_the_hand_whatever_the_goal_choice():
+    """On the wide object with mass 0.75 under the aim the arm grasps it
+    (-2 > -3), though a goal known exactly is worth more: the goal choice
+    picks where to move, not what to grasp."""
+    under = _object(5, (0.27, -0.08), inside=0.75)
+    exact = _object(6, (0.27, -0.17), inside=1.0)
+    beliefs = BeliefSet((under, exact), 1)
+    arm = ArmControllerState(phase=IDLE, target_id=5, arm_position=ArmPosition.ON_OBJECT,
+                             hand_status=HandStatus.EMPTY)
+    for value in (False, True):
+        policy = QmdpPolicy(q=Q, sides=_sides(value), success=SUCCESS)
+        assert policy.choose("right", arm, beliefs, np.array([0.27, -0.08, 0.1])) == (Option.GRASP_OBJECT, 5)
 
 
 def test_sprague_ballard_loss_by_hand():
@@ -269,3 +284,25 @@ def test_the_goals_summary_tests_value_against_nearest_goals(tmp_path):
     assert "| arms | right arm alone | 1 | random, value goals vs random, nearest goals | 6 | 0.00 |" in summary
     assert "sprague_ballard vs round_robin" in summary
     assert (tmp_path / "results.csv").read_text().count("\n") == len(rows) + 1
+
+
+def test_a_resting_arm_and_its_spawn_region_are_left_out_of_the_gaze_problem():
+    from gazedrake.decision.arbiter import DecisionInputs
+    from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy
+    from gazedrake.messages import GazeState
+    regions = {"right": np.zeros((16, 3)), "left": np.ones((16, 3))}
+    places = {"right": np.array([0.24, -0.24, 0.015]), "left": np.array([0.24, 0.24, 0.015])}
+    settings = ProblemSettings(seed=0, q=Q, model=None, search_points=np.zeros((1, 3)), spawn_regions=regions,
+                               fov_y_deg=38.6, aspect=4 / 3, object_radius=0.02, container_places=places,
+                               container_radius=0.07, sensitivity=SUCCESS, n_observations=20,
+                               fixation_cycle_time=0.75, discount=GAMMA)
+    arms = {"right": ArmOutlook("right"), "left": ArmOutlook("left", working=False)}
+    inputs = DecisionInputs(time=1.0, decision_count=0, beliefs=BeliefSet(), arms=arms, gaze=GazeState(),
+                            eye_position=np.zeros(3),
+                            spawn_unseen={"right": np.zeros(16), "left": np.full(16, 5.0)})
+    problem = ProblemStrategy(name="sprague_ballard", settings=settings).problem(inputs)
+    assert [a.side for a in problem.arms] == ["right"]
+    assert set(problem.spawn_regions) == {"right"} and set(problem.spawn_staleness) == {"right"}
+    both = ProblemStrategy(name="sprague_ballard", settings=settings).problem(
+        dataclasses.replace(inputs, arms={**arms, "left": ArmOutlook("left")}))
+    assert [a.side for a in both.arms] == ["right", "left"] and set(both.spawn_regions) == {"right", "left"}

@@ -86,12 +86,17 @@ class SideAssignment:
         is a choice of goal)."""
         return self._value_goals is None
 
+    def on_side(self, beliefs: BeliefSet, side, entity_id: int):
+        """The belief of object ``entity_id`` if it is believed on
+        ``side`` (and not held), else None."""
+        return next((o for o in self.objects(beliefs, side) if o.entity_id == entity_id), None)
+
     def next_target(self, beliefs: BeliefSet, side, target_id: int, palm):
         """The object a new moveToObject aims at: the current target when
-        kept (``keeps_target``), else ``goal``; None when none is known."""
-        if self.keeps_target and any(o.entity_id == target_id for o in self.objects(beliefs, side)):
-            return beliefs.get(target_id)
-        return self.goal(beliefs, side, palm)
+        kept (``keeps_target``) and still on the side, else ``goal``; None
+        when none is known."""
+        current = self.on_side(beliefs, side, target_id) if self.keeps_target else None
+        return self.goal(beliefs, side, palm) if current is None else current
 
     def goal_record(self, option, beliefs: BeliefSet, side, palm) -> dict:
         """For the log of a moveToObject under goal choice by value, the
@@ -311,6 +316,9 @@ class QmdpPolicy:
         if option in (Option.MOVE_TO_CONTAINER, Option.RELEASE_OBJECT):
             container = self._sides.container(beliefs, side)
             return None if container is None else container.entity_id
+        under_hand = self._sides.on_side(beliefs, side, arm.target_id)
+        if option == Option.GRASP_OBJECT and under_hand is not None:
+            return under_hand.entity_id
         goal = self._sides.next_target(beliefs, side, arm.target_id, palm)
         return None if goal is None else goal.entity_id
 

@@ -86,7 +86,8 @@ class ProblemSettings:
 
 class ProblemStrategy:
     """A ``gaze_strategies`` strategy behind the arbiter's interface; an
-    arm at rest (``ArmOutlook.working`` false) is left out of its problem."""
+    arm at rest (``ArmOutlook.working`` false) is left out of its problem,
+    and so is its side's spawn region, where no object appears."""
 
     def __init__(self, *, name, settings: ProblemSettings):
         self._strategy = STRATEGIES[name]()
@@ -101,13 +102,16 @@ class ProblemStrategy:
     def problem(self, inputs: DecisionInputs) -> GazeProblem:
         s = self._settings
         beliefs = inputs.beliefs
+        arms = tuple(arm for arm in inputs.arms.values() if arm.working)
+        sides = {arm.side for arm in arms}
         return GazeProblem(
             time=inputs.time,
-            arms=tuple(arm for arm in inputs.arms.values() if arm.working),
+            arms=arms,
             beliefs=tuple(b for b in beliefs.entities if not b.held),
             search_points=s.search_points,
-            spawn_staleness=inputs.spawn_unseen,
-            spawn_regions=s.spawn_regions, container_places=s.container_places,
+            spawn_staleness={side: v for side, v in inputs.spawn_unseen.items() if side in sides},
+            spawn_regions={side: r for side, r in s.spawn_regions.items() if side in sides},
+            container_places=s.container_places,
             container_radius=s.container_radius, eye_position=inputs.eye_position,
             q=s.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
