@@ -31,7 +31,7 @@ from gazedrake.control import option_execution as execution
 from gazedrake.control.arm_option_controller import ArmOptionController, ArmSettings
 from gazedrake.control.calibration_policy import GraspWhateverPolicy
 from gazedrake.control.gaze_controller import GazeController
-from gazedrake.control.policies import QmdpPolicy, ScriptedPolicy, SideAssignment
+from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy, SideAssignment, ValueGoals
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.strategies import ArmTargetsStrategy, ProblemSettings, ProblemStrategy
 from gazedrake.log_records import LOG_RECORDS
@@ -46,7 +46,7 @@ from gazedrake.replay import BeliefMarker, GazeMarker, SetSeatedOppositeView
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.scenario import RepositoryPath, Scenario
-from gazedrake.task_model import SIDES, side_xy, spawn_cells
+from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
 from gazedrake.trial_log import EventLogSink, TrialLog
 from gazedrake.world import task
 from gazedrake.world.scene import PARKED_POSITION, AddScene, MakeHumanoidPlant, Scene, table_bounds
@@ -87,10 +87,16 @@ class _Shared:
             self.scenario.perception.observation_model_file()))
 
     @functools.cached_property
+    def learnt_q(self):
+        """The arm SMDP's learnt Q-values with the configuration they were
+        learnt under (``smdp.load_q``)."""
+        return load_q(RepositoryPath(self.scenario.policy.q_file))
+
+    @functools.cached_property
     def arm_model(self) -> ArmModel:
         """The arm SMDP's learnt Q-values, their discount and the success
         model, for the arms' policy and the gaze alike."""
-        learnt = load_q(RepositoryPath(self.scenario.policy.q_file))
+        learnt = self.learnt_q
         return ArmModel(q=learnt.q, discount=learnt.config.gamma, success=success_model(self.scenario))
 
     @functools.cached_property
@@ -98,7 +104,19 @@ class _Shared:
         return SideAssignment(
             table_centre_y=self.scenario.table.centre_xy[1],
             container_ids={s: self.scene.containers[s].entity_id
-                           for s in SIDES})
+                           for s in SIDES},
+            value_goals=self.value_goals)
+
+    @property
+    def value_goals(self) -> ValueGoals | None:
+        """The arms' goal choice by value, or None for the nearest object."""
+        if self.scenario.policy.goal_choice != "value":
+            return None
+        return ValueGoals(
+            model=self.arm_model,
+            move_duration=self.scenario.arms.option_mean_durations[
+                Option.MOVE_TO_OBJECT],
+            step_reward=self.learnt_q.config.step_reward)
 
     @functools.cached_property
     def search_points(self) -> np.ndarray:
@@ -116,7 +134,9 @@ def _task_rules(scenario: Scenario, scene: Scene) -> task.TaskRules:
         grasp_sensitivity=scenario.task.grasp_sensitivity,
         spawn_period=scenario.task.spawn_period,
         min_spacing=workspace.min_object_spacing,
-        grasp_height=scenario.arms.grasp_height)
+        grasp_height=scenario.arms.grasp_height,
+        spawn_sides=tuple(i for i, side in enumerate(SIDES)
+                          if side in scenario.task.working_arms))
 
 
 def _arm_settings(scenario: Scenario, scene: Scene) -> ArmSettings:
@@ -188,8 +208,10 @@ def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):
                         scene.plant.get_source_id()))
 
 
-def _policy(shared: _Shared):
+def _policy(shared: _Shared, side: str):
     scenario = shared.scenario
+    if side not in scenario.task.working_arms:
+        return RestingPolicy()
     if scenario.policy.name == "scripted":
         return ScriptedPolicy(sides=shared.sides)
     policy = QmdpPolicy(model=shared.arm_model, sides=shared.sides)
@@ -206,7 +228,7 @@ def _add_arms(builder, shared: _Shared, world):
         arm = builder.AddNamedSystem(f"{side}_arm", ArmOptionController(
             side=side, settings=settings,
             ik_solver=ArmInverseKinematics(plant=robot, side=side),
-            policy=_policy(shared)))
+            policy=_policy(shared, side)))
         builder.Connect(world.GetOutputPort("state"),
                         arm.GetInputPort("world_state"))
         builder.Connect(arm.GetOutputPort("grip"),
@@ -351,7 +373,16 @@ def _strategy(shared: _Shared):
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
         diffusion_std=scenario.perception.diffusion_std,
-        unseen_interval=scenario.perception.unseen_interval))
+        unseen_interval=scenario.perception.unseen_interval,
+        table_centre_y=scenario.table.centre_xy[1]))
+
+
+def fixation_time(scenario) -> float:
+    """The least time a decision holds the eyes on the current fixation:
+    Sprague and Ballard's fixed fixation duration for their strategy,
+    nothing for the others."""
+    return (scenario.arbiter.sprague_ballard_fixation_time
+            if scenario.arbiter.strategy == "sprague_ballard" else 0.0)
 
 
 def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):
@@ -362,6 +393,7 @@ def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):
         decision_time_mode=scenario.arbiter.decision_time,
         fixed_decision_time=scenario.arbiter.fixed_decision_time,
         paper_decision_time=scenario.arbiter.paper_decision_time,
+        shortest_decision_time=fixation_time(scenario),
         spawn_cells=spawn_regions(scenario, shared.scene),
         camera_fov_y_deg=camera.focal.y,
         camera_aspect=camera.width / camera.height,

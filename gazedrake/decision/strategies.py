@@ -79,10 +79,14 @@ class ProblemSettings:
     diffusion_std: float = 0.01
     unseen_interval: float = 3.0
     """The memory's unseen-diffusion rule (``perception``)."""
+    table_centre_y: float = 0.0
+    """y of the table's centre line (m), which parts the arms' goals."""
 
 
 class ProblemStrategy:
-    """A ``gaze_strategies`` strategy behind the arbiter's interface."""
+    """A ``gaze_strategies`` strategy behind the arbiter's interface; an
+    arm at rest (``ArmOutlook.working`` false) is left out of its problem,
+    and so is its side's spawn region, where no object appears."""
 
     def __init__(self, *, name, settings: ProblemSettings):
         self._strategy = STRATEGIES[name]()
@@ -97,13 +101,16 @@ class ProblemStrategy:
     def problem(self, inputs: DecisionInputs) -> GazeProblem:
         s = self._settings
         beliefs = inputs.beliefs
+        arms = tuple(arm for arm in inputs.arms.values() if arm.working)
+        sides = {arm.side for arm in arms}
         return GazeProblem(
             time=inputs.time,
-            arms=tuple(inputs.arms.values()),
+            arms=arms,
             beliefs=tuple(b for b in beliefs.entities if not b.held),
             search_points=s.search_points,
-            spawn_staleness=inputs.spawn_unseen,
-            spawn_regions=s.spawn_regions, container_places=s.container_places,
+            spawn_staleness={side: v for side, v in inputs.spawn_unseen.items() if side in sides},
+            spawn_regions={side: r for side, r in s.spawn_regions.items() if side in sides},
+            container_places=s.container_places,
             container_radius=s.container_radius, eye_position=inputs.eye_position,
             q=s.arm.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
@@ -112,7 +119,7 @@ class ProblemStrategy:
             fixation_cycle_time=s.fixation_cycle_time, discount=s.arm.discount,
             decision_count=inputs.decision_count,
             diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval,
-            last_visited=inputs.last_visited)
+            last_visited=inputs.last_visited, table_centre_y=s.table_centre_y)
 
     def decide(self, inputs: DecisionInputs) -> GazeChoice:
         return self._strategy.decide(self.problem(inputs))

@@ -119,6 +119,14 @@ class TaskConfig:
     """Length of one trial on the simulator clock (s). Range 0 s to a day
     (``MAX_TRIAL_SECONDS``; the paper's trials are 300 s)."""
 
+    working_arms: list[str] = dc.field(
+        default_factory=lambda: ["right", "left"])
+    """The arms at work: both (the paper's task), or one ("right" or
+    "left") for the single-arm task of one motor system with several
+    goals: the other arm rests beside the table all trial (its policy
+    always waits, and the gaze strategies serve it nothing) and new
+    objects appear only on the working arm's side."""
+
 
 @dc.dataclass
 class ArmConfig:
@@ -239,6 +247,16 @@ class ArbiterConfig:
     1,000: a decision's cost grows with it, and at 1,000 one takes 50 times
     the default's."""
 
+    sprague_ballard_fixation_time: float = dc.field(default=0.3,
+                                                    metadata=physical_range(0.0, 10.0, "s"))
+    """Sprague and Ballard's fixed fixation duration (s; their model's
+    300 ms): a look of the "sprague_ballard" strategy holds the eyes on
+    the current fixation at least this long after its image is read, as
+    a decision time, before the next gaze shift starts (the longer of
+    this and the decision-time mode's charge). Range 0 to 10 s: a
+    fixation longer than that leaves the arms waiting on a gaze that
+    hardly moves."""
+
 
 @dc.dataclass
 class PerceptionConfig:
@@ -310,6 +328,13 @@ class PolicyConfig:
     q_file: str = "models/arm_policy.npz"
     """The arm's learnt Q-values (``scripts/learn_policy.py``), relative to
     the repository root."""
+
+    goal_choice: str = "nearest"
+    """Which object on its side an arm moves to: "nearest" (the estimate
+    nearest the palm, the paper's task) or "value" (the goal of largest
+    expected discounted return under its belief: Q-MDP's value of the
+    grasp it leads to, discounted over the move; ``arm_model.goal_values``).
+    The gaze strategies predict the arm's next goal by the same rule."""
 
     calibration_grasps: bool = False
     """A calibration device, not a strategy: true makes an arm grasp

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.sensors import CameraConfig
 
+from gazedrake.arm_model.goal_values import GOAL_CHOICES
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.decision.strategies import STRATEGY_NAMES
 from gazedrake.perception.observation_model import read_learnt_setting
@@ -88,6 +89,11 @@ def _check_task(scenario):
             f"({shortest:g} s): faster spawns flood the table; got "
             f"{task.spawn_period}")
     _check_positive("task.max_objects", task.max_objects)
+    arms = task.working_arms
+    if not arms or len(set(arms)) != len(arms) or not set(arms) <= {
+            "right", "left"}:
+        raise ScenarioError("task.working_arms must be [right, left], "
+                            f"[right] or [left]; got {short_repr(arms)}")
     if not 0 <= task.initial_objects <= task.max_objects:
         raise ScenarioError("task.initial_objects must be in "
                             f"[0, task.max_objects], got "
@@ -244,6 +250,8 @@ def _check_decisions(scenario):
     _check_choice("perception.mode", scenario.perception.mode,
                   PERCEPTION_MODES)
     _check_choice("policy.name", scenario.policy.name, POLICY_NAMES)
+    _check_choice("policy.goal_choice", scenario.policy.goal_choice,
+                  GOAL_CHOICES)
     _check_positive("arbiter.n_imaginary_observations",
                     scenario.arbiter.n_imaginary_observations)
 
