@@ -39,14 +39,16 @@ def temporary_path(path: Path) -> Path:
     return path.with_name(f".{path.stem}.part{path.suffix}")
 
 
-def save_whole(path, save) -> None:
-    """Calls ``save(temporary)`` (a writer that takes a path, such as
-    numpy's ``savez``) and renames the file it wrote to ``path``; on any
-    error the temporary file is removed and ``path`` is left as it was."""
+@contextlib.contextmanager
+def _renamed_when_whole(path):
+    """Yields the temporary path beside ``path`` to write, and renames it
+    over ``path`` when the block ends without error; on any error the
+    temporary file is removed and ``path`` is left as it was. OSError
+    becomes ``WriteFailed``."""
     path = Path(path)
     temporary = temporary_path(path)
     try:
-        save(temporary)
+        yield temporary
         os.replace(temporary, path)
     except BaseException as error:
         with contextlib.suppress(OSError):
@@ -54,28 +56,26 @@ def save_whole(path, save) -> None:
         if isinstance(error, OSError) and not isinstance(error, WriteFailed):
             raise WriteFailed(path, error) from error
         raise
+
+
+def save_whole(path, save) -> None:
+    """Calls ``save(temporary)`` (a writer that takes a path, such as
+    numpy's ``savez``) and renames the file it wrote to ``path``, whole or
+    not at all (``_renamed_when_whole``)."""
+    with _renamed_when_whole(path) as temporary:
+        save(temporary)
 
 
 @contextlib.contextmanager
 def whole_file(path, mode: str = "w", **open_arguments):
     """Opens a temporary file for writing that becomes ``path`` when the
-    block ends without error (synced, then renamed over it); on any error
-    the temporary file is removed and ``path`` is left as it was. OSError
-    becomes ``WriteFailed``."""
-    path = Path(path)
-    temporary = temporary_path(path)
-    try:
+    block ends without error (synced, then renamed over it), whole or not
+    at all (``_renamed_when_whole``)."""
+    with _renamed_when_whole(path) as temporary:
         with temporary.open(mode, **open_arguments) as stream:
             yield stream
             stream.flush()
             os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except BaseException as error:
-        with contextlib.suppress(OSError):
-            temporary.unlink()
-        if isinstance(error, OSError) and not isinstance(error, WriteFailed):
-            raise WriteFailed(path, error) from error
-        raise
 
 
 def write_whole(path, data: str | bytes) -> None:

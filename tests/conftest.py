@@ -90,3 +90,14 @@ class LoggedSystem:
     def log(self):
         return self.sink.GetLog(
             self.sink.GetMyContextFromRoot(self.root_context))
+
+
+def camera_aimed_at(point):
+    """The pose of a camera at the origin looking at ``point``, its image
+    x horizontal (no roll)."""
+    z = np.asarray(point, float) / np.linalg.norm(point)
+    x = np.cross([0.0, 0.0, 1.0], z)
+    x /= np.linalg.norm(x)
+    pose = np.eye(4)
+    pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    return pose

@@ -5,7 +5,7 @@ with the rendered label image in a trial."""
 import numpy as np
 import projection_reference
 import pytest
-from conftest import deterministic_scenario
+from conftest import camera_aimed_at, deterministic_scenario
 
 from gazedrake.control.arm_option_controller import HOME_POSTURE
 from gazedrake.perception import projection
@@ -113,14 +113,6 @@ def test_projection_agrees_with_the_rendered_label_image():
                 assert np.hypot(*np.subtract(ca, cb)) < 2.0
 
 
-def _aimed_at(point):
-    """A camera at the origin looking at ``point``."""
-    z = np.asarray(point, float) / np.linalg.norm(point)
-    x = np.cross([0.0, 0.0, 1.0], z)
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
-    return pose
 
 
 def _brute_force_hidden(u, v, depth, pose, arms, nearer_spheres=()):
@@ -155,7 +147,7 @@ def test_culled_arm_tests_hide_the_same_pixels_as_testing_every_ray():
     _, palm = arms[0][0].geometry(HOME_POSTURE)
     checked = 0
     for _ in range(20):
-        pose = _aimed_at(palm[:3, 3] + rng.normal(0.0, 0.05, 3))
+        pose = camera_aimed_at(palm[:3, 3] + rng.normal(0.0, 0.05, 3))
         direction = pose[:3, 2]
         spheres = [(k, direction * rng.uniform(0.2, 0.6)
                     + rng.normal(0.0, 0.04, 3), 0.02) for k in range(4)]

@@ -7,6 +7,7 @@ the box silhouette's monotone-chain hull against Qhull's."""
 import numpy as np
 import projection_reference as reference
 import pytest
+from conftest import camera_aimed_at
 
 from gazedrake.control.arm_option_controller import HOME_POSTURE
 from gazedrake.perception import projection
@@ -72,13 +73,6 @@ def test_ray_box_entry_is_the_numpy_one_to_the_bit(seed):
     assert np.isfinite(expected).any() and np.isinf(expected).any()
 
 
-def _aimed_at(point):
-    z = np.asarray(point, float) / np.linalg.norm(point)
-    x = np.cross([0.0, 0.0, 1.0], z)
-    x /= np.linalg.norm(x)
-    pose = np.eye(4)
-    pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
-    return pose
 
 
 def test_the_arm_hides_the_same_pixels_as_the_numpy_test():
@@ -88,7 +82,7 @@ def test_the_arm_hides_the_same_pixels_as_the_numpy_test():
     _, palm = arms[0][0].geometry(arms[0][1])
     hidden_pixels = 0
     for _ in range(30):
-        pose = _aimed_at(palm[:3, 3] + rng.normal(0.0, 0.08, 3))
+        pose = camera_aimed_at(palm[:3, 3] + rng.normal(0.0, 0.08, 3))
         parts = ArmParts.of(arms, pose, INTRINSICS, WIDTH, HEIGHT)
         u = rng.integers(0, WIDTH, 3000).astype(float)
         v = rng.integers(0, HEIGHT, 3000).astype(float)
@@ -111,7 +105,7 @@ def test_a_box_silhouette_is_the_one_qhull_gives():
     for _ in range(300):
         centre = np.array([rng.uniform(0.15, 0.5), rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1)])
         size = rng.uniform(0.02, 0.15, 3)
-        pose = _aimed_at(centre + rng.normal(0.0, 0.05, 3))
+        pose = camera_aimed_at(centre + rng.normal(0.0, 0.05, 3))
         expected = reference.box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
         got = projection._box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
         np.testing.assert_array_equal(got[0], expected[0])
