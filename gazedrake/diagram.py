@@ -369,7 +369,7 @@ def _strategy(shared: _Shared):
         spawn_regions=spawn_regions(scenario, scene),
         fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
         object_radius=OBJECT_RADIUS, container_places=container_places(scenario),
-        container_radius=float(np.linalg.norm(CONTAINER_SIZE) / 2),
+        container_size=tuple(CONTAINER_SIZE),
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
         diffusion_std=scenario.perception.diffusion_std,

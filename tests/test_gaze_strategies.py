@@ -20,6 +20,7 @@ from gazedrake.decision.gaze_strategies import (
     UncertaintyStrategy,
     arm_gains,
     fully_informed_values,
+    memory_candidates,
     observed_values,
     spawn_spread,
     uncertainty_reductions,
@@ -67,7 +68,7 @@ def _problem(q, model, arms, beliefs, staleness=None, search=SEARCH, seed=0, **k
     and 13 of the left ones, the side points all of their side and none of the other."""
     return GazeProblem(time=10.0, arms=tuple(arms), beliefs=tuple(beliefs), search_points=search,
                        spawn_staleness=_cell_staleness(staleness), spawn_regions=REGIONS,
-                       container_places=CONTAINER_PLACES, container_radius=0.07,
+                       container_places=CONTAINER_PLACES, container_size=(0.1, 0.1, 0.03),
                        eye_position=EYE, q=q, model=model, rng=np.random.default_rng(seed), **kwargs)
 
 
@@ -177,6 +178,37 @@ def test_an_arm_holding_an_object_looks_for_its_unseen_container_at_its_usual_pl
     choice = RewardStrategy().decide(problem)
     assert choice.values["fallback"] == 0.0 and holds[choice.search_index]
     assert choice.values["right_gain"] > 0.0
+
+
+def test_a_narrow_view_holds_the_near_container_whole_when_its_corners_are_in_view(q, model):
+    """At 23.2 degrees, from the right eye fixating the table centre, the view of the right
+    container's usual place holds its 10 x 10 x 3 cm box whole (every corner in view), though
+    not the sphere around the box; the container search must count such a view, or an arm
+    holding an object waits for ever."""
+    from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
+
+    eye = eye_pose_world(solve_head_angles(np.array([0.27, 0.0, 0.02])))[:3, 3]
+    place = np.array([0.24, -0.24, CONTAINER_Z])
+    carrying = ArmState(ArmPosition.ON_TABLE, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+    problem = GazeProblem(
+        time=10.0, arms=(ArmOutlook("right", carrying, needs_search=True),), beliefs=(), search_points=place[None],
+        spawn_staleness=_cell_staleness({}), spawn_regions=REGIONS, container_places={"right": place},
+        container_size=(0.1, 0.1, 0.03), eye_position=eye, q=q, model=model, rng=np.random.default_rng(0),
+        fov_y_deg=23.2)
+    assert problem.container_in_view["right"][0]
+    sphere = np.linalg.norm([0.1, 0.1, 0.03]) / 2
+    assert not in_field_of_view(eye, place, place[None], 23.2, 4 / 3, sphere)[0]
+
+
+def test_the_baselines_look_where_an_arm_holding_an_object_would_find_its_container(q, model):
+    """An arm holding an object whose container it has never seen: the baselines' candidates
+    include the views of the container's usual place, not the spawn region's."""
+    carrying = ArmState(ArmPosition.ON_TABLE, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+    search = np.vstack([SEARCH, CONTAINER_PLACES["right"]])
+    problem = _problem(q, model, [ArmOutlook("right", carrying, needs_search=True)], [], search=search)
+    searched = memory_candidates(problem)
+    assert 3 in searched
+    assert set(searched) == set(np.flatnonzero(problem.container_in_view["right"]))
 
 
 # --- baselines ---------------------------------------------------------------------------

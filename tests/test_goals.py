@@ -295,8 +295,8 @@ def test_a_resting_arm_and_its_spawn_region_are_left_out_of_the_gaze_problem():
     places = {"right": np.array([0.24, -0.24, 0.015]), "left": np.array([0.24, 0.24, 0.015])}
     settings = ProblemSettings(seed=0, arm=ArmModel(q=Q, discount=GAMMA, success=SUCCESS), model=None,
                                search_points=np.zeros((1, 3)), spawn_regions=regions, fov_y_deg=38.6,
-                               aspect=4 / 3, object_radius=0.02, container_places=places, container_radius=0.07,
-                               n_observations=20, fixation_cycle_time=0.75)
+                               aspect=4 / 3, object_radius=0.02, container_places=places,
+                               container_size=(0.1, 0.1, 0.03), n_observations=20, fixation_cycle_time=0.75)
     arms = {"right": ArmOutlook("right"), "left": ArmOutlook("left", working=False)}
     inputs = DecisionInputs(time=1.0, decision_count=0, beliefs=BeliefSet(), arms=arms, gaze=GazeState(),
                             eye_position=np.zeros(3),

@@ -113,8 +113,8 @@ class GazeProblem:
     aspect: float = 320 / 240
     object_radius: float = 0.0
     """Radius (m) of the objects, for which spawn cells a view sees (``cells_in_view``)."""
-    container_radius: float = 0.0
-    """Radius (m) of the sphere that holds a container, for ``container_in_view``."""
+    container_size: tuple = (0.0, 0.0, 0.0)
+    """Extent (m) of a container's box about its centre, for ``container_in_view``."""
     success: gv.SuccessModel = gv.SuccessModel(0.01)
     """When the arms' grasps and releases succeed (``qmdp.SuccessModel``)."""
     n_observations: int = 20
@@ -208,9 +208,11 @@ class GazeProblem:
     @functools.cached_property
     def container_in_view(self) -> dict[str, np.ndarray]:
         """Side -> (S,): whether each search point's view holds the container's
-        usual place whole (a sphere of ``container_radius`` about it)."""
-        return {side: in_field_of_view(self.eye_position, self.search_points, np.asarray(place, dtype=float),
-                                       self.fov_y_deg, self.aspect, self.container_radius)[:, 0]
+        usual place whole: every corner of its box (``container_size``) in
+        view, so its blob would be clear of the image border."""
+        corners = 0.5 * np.array(np.meshgrid(*([[-1.0, 1.0]] * 3))).reshape(3, -1).T * np.asarray(self.container_size)
+        return {side: in_field_of_view(self.eye_position, self.search_points, np.asarray(place, dtype=float) + corners,
+                                       self.fov_y_deg, self.aspect).all(axis=1)
                 for side, place in self.container_places.items()}
 
     def search_inputs(self, arm: ArmOutlook) -> tuple[np.ndarray, np.ndarray]:
@@ -375,14 +377,16 @@ class RewardUncertaintyStrategy(_ValueStrategy):
 
 def memory_candidates(problem: GazeProblem) -> np.ndarray:
     """Candidate indices of the baselines: the entities in memory, then the
-    search points covering the side of an arm that needs a search (all
+    search points where an arm that needs a search would find what it
+    lacks (``GazeProblem.search_inputs``: its container's usual place for
+    an arm holding an object, its side's spawn region otherwise; all
     search points when that leaves none)."""
     _check_candidates(problem)
     n_entities = len(problem.beliefs)
     covering = np.zeros(problem.search_points.shape[0], dtype=bool)
     for arm in problem.arms:
         if arm.needs_search:
-            covering |= problem.coverage[arm.side]
+            covering |= problem.search_inputs(arm)[1]
     searches = n_entities + np.flatnonzero(covering)
     chosen = np.concatenate([np.arange(n_entities), searches]).astype(int)
     if chosen.size == 0:

@@ -72,8 +72,8 @@ class ProblemSettings:
     """Radius (m) of the objects: which spawn cells a view sees whole."""
     container_places: dict
     """Side -> the usual place (3,) of its container."""
-    container_radius: float
-    """Radius (m) of the sphere that holds a container."""
+    container_size: tuple
+    """Extent (m) of a container's box, for which views hold it whole."""
     n_observations: int
     fixation_cycle_time: float
     diffusion_std: float = 0.01
@@ -111,7 +111,7 @@ class ProblemStrategy:
             spawn_staleness={side: v for side, v in inputs.spawn_unseen.items() if side in sides},
             spawn_regions={side: r for side, r in s.spawn_regions.items() if side in sides},
             container_places=s.container_places,
-            container_radius=s.container_radius, eye_position=inputs.eye_position,
+            container_size=s.container_size, eye_position=inputs.eye_position,
             q=s.arm.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.fov_y_deg, aspect=s.aspect, object_radius=s.object_radius,
