@@ -67,6 +67,9 @@ from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDE_Y_DIRECTION, HandStatus
 
+_UNIT_BOX_CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
+"""The eight corners of the box [-1, 1]^3."""
+
 DEFAULT_MIN_GAIN = 1e-6
 """Gain (reward units) at or below which a look counts as worthless."""
 
@@ -210,7 +213,7 @@ class GazeProblem:
         """Side -> (S,): whether each search point's view holds the container's
         usual place whole: every corner of its box (``container_size``) in
         view, so its blob would be clear of the image border."""
-        corners = 0.5 * np.array(np.meshgrid(*([[-1.0, 1.0]] * 3))).reshape(3, -1).T * np.asarray(self.container_size)
+        corners = 0.5 * _UNIT_BOX_CORNERS * np.asarray(self.container_size)
         return {side: in_field_of_view(self.eye_position, self.search_points, np.asarray(place, dtype=float) + corners,
                                        self.fov_y_deg, self.aspect).all(axis=1)
                 for side, place in self.container_places.items()}
