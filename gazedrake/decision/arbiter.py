@@ -106,7 +106,8 @@ class GazeArbiter(LeafSystem):
         super().__init__()
         self._initial_objects = initial_objects
         self._spawn_period = spawn_period
-        self._cell_sides = tuple(side for side in SIDES for _ in spawn_cells[side])
+        cell_sides = np.array([side for side in SIDES for _ in spawn_cells[side]])
+        self._cells_of_side = {side: cell_sides == side for side in SIDES}
         self._cells = np.vstack([np.asarray(spawn_cells[side], float).reshape(-1, 3) for side in SIDES])
         self._fov = (camera_fov_y_deg, camera_aspect, object_radius)
         if decision_time_mode not in DECISION_TIME_MODES:
@@ -180,8 +181,7 @@ class GazeArbiter(LeafSystem):
     def _unseen_by_side(self, arbiter, spawns) -> dict:
         """Side -> (K,) objects expected since each cell was last seen."""
         unseen = spawns - np.array(arbiter.cell_spawns_seen)
-        sides = np.array(self._cell_sides)
-        return {side: unseen[sides == side] for side in SIDES}
+        return {side: unseen[cells] for side, cells in self._cells_of_side.items()}
 
     def _decide(self, context, arbiter, time, log) -> ArbiterState:
         gaze = self._gaze.Eval(context)
