@@ -33,7 +33,7 @@ from gazedrake.control.calibration_policy import GraspWhateverPolicy
 from gazedrake.control.gaze_controller import GazeController
 from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy, SideAssignment, ValueGoals
 from gazedrake.decision.arbiter import GazeArbiter
-from gazedrake.decision.strategies import ArmTargetsStrategy, ProblemSettings, ProblemStrategy
+from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy, strategy_entry
 from gazedrake.log_records import LOG_RECORDS
 from gazedrake.perception.detector import Detector, ProjectionDetector
 from gazedrake.perception.observation_model import ObservationModel
@@ -355,10 +355,11 @@ def spawn_regions(scenario, scene) -> dict:
 def _strategy(shared: _Shared):
     scenario, scene = shared.scenario, shared.scene
     name = scenario.arbiter.strategy
-    if name == "arm_targets":
+    entry = strategy_entry(name)
+    if entry.scripted:
         workspace = scenario.workspace
         spawn_centre = [np.mean(workspace.spawn_x), np.mean(workspace.spawn_y)]
-        return ArmTargetsStrategy(search_points={
+        return entry.strategy_class(search_points={
             side: [*side_xy(spawn_centre, side), scene.object_height()]
             for side in SIDES})
     camera = scenario.camera
@@ -379,10 +380,10 @@ def _strategy(shared: _Shared):
 
 def fixation_time(scenario) -> float:
     """The least time a decision holds the eyes on the current fixation:
-    Sprague and Ballard's fixed fixation duration for their strategy,
-    nothing for the others."""
-    return (scenario.arbiter.sprague_ballard_fixation_time
-            if scenario.arbiter.strategy == "sprague_ballard" else 0.0)
+    the arbiter field its strategy's entry names (Sprague and Ballard's
+    fixed fixation duration for theirs), nothing for the others."""
+    field = strategy_entry(scenario.arbiter.strategy).fixation_time_field
+    return float(getattr(scenario.arbiter, field)) if field else 0.0
 
 
 def _add_arbiter(builder, shared: _Shared, beliefs, arms, gaze):

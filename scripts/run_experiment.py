@@ -15,9 +15,8 @@ The studies of the paper's results (issue 9), each one command whose small
 result files (summary.md, figures, per-trial CSV) go to --results (default
 results/<study>):
     fig5           Fig. 5: 15 trials of 300 s at 1 and 2 cm for every gaze
-                   strategy the scenario offers (reward, random,
-                   round_robin, static, uncertainty, reward_uncertainty,
-                   full_information) and oracle perception, under each
+                   strategy the registry marks for it (listed below) and
+                   oracle perception, under each
                    --decision-times condition (default: zero, and the
                    scenario's deterministic per-strategy charge, or
                    "measured" while it has none). Trial k of every
@@ -54,7 +53,8 @@ Other studies (their files stay in the output folder):
 
 Trials run in --workers local processes, or as tasks of a Dask scheduler
 (--scheduler tcp://HOST:PORT), or of a Dask cluster of --workers processes
-started on this machine (--scheduler local). No more processes start than
+started on this machine (--scheduler local), or one after another in this
+process (--scheduler inline). No more processes start than
 there are trials left to run; more than this machine's cores needs
 --more-workers-than-cores. A flag the chosen study does not use is refused.
 One study at a time writes an output folder: a second one started there
@@ -85,10 +85,8 @@ import contextlib
 import math
 import os
 import sys
-import time
 from pathlib import Path
 
-from gazedrake import experiment as ex
 from gazedrake.command_line import (
     EXIT_ALL_FAILED,
     EXIT_INTERRUPTED,
@@ -98,60 +96,38 @@ from gazedrake.command_line import (
     output_path,
     run_main,
 )
-from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.decision.decision_time import DECISION_TIME_MODES
+from gazedrake.decision.strategies import strategies_help, strategy_names
 from gazedrake.experiment import specs as study_specs
-from gazedrake.experiment import studies
-from gazedrake.experiment.figures import plot_paper, plot_sweep
-from gazedrake.experiment.results_file import UnreadableResults
-from gazedrake.experiment.specs import DECISION_TIME_MODES
-from gazedrake.experiment.statistics import family_tests
-from gazedrake.output_files import FolderLock, FolderLocked, write_whole
+from gazedrake.experiment import study_registry as registry
+from gazedrake.experiment import study_runs
+from gazedrake.experiment.results_file import UnreadableResults, read_rows
+from gazedrake.output_files import FolderLock, FolderLocked
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     MAX_TRIAL_SECONDS,
-    REPOSITORY_ROOT,
     LoadScenario,
-    RepositoryPath,
     ScenarioError,
     ScenarioToYaml,
     field_range,
-    learn_model_command,
-    learnt_setting,
 )
 from gazedrake.trial import CheckScenarioRuns
 
-RESULT_STUDIES = ("fig5", "map", "hand_eye", "goals")
-"""The studies whose small result files go to --results."""
-STUDIES = ("paper", "noise", "fov", "decision_time")
-"""The studies "all" runs."""
-DEFAULT_TRIALS = {"map": 10}
-"""Trials per condition where a study's default is not the paper's 15."""
-SWEEP_FACTORS = {"noise": "observation noise scale",
-                 "fov": "vertical field of view (degrees)",
-                 "decision_time": "decision time (s per decision)"}
 MAX_TRIALS = 10_000
 """Trials per condition: the paper runs 15; 10,000 x 300 s is a week of a
 2-core machine per condition."""
 
-STUDY_FLAGS = {
-    "extra_strategies": ("paper", "all"),
-    "no_oracle": ("paper", "fig5", "hand_eye", "all"),
-    "values": ("noise", "fov", "decision_time", "all"),
-    "decision_times": ("fig5", "hand_eye"),
-    "fovs": ("map",), "noises": ("map",), "detector": ("map",),
-    "results": RESULT_STUDIES,
-    "report_only": ("fig5", "map", "goals"),
-}
-"""The flags only some studies use, and those studies; any other study
-refuses them (a flag ignored without a word would mislead)."""
+REQUEST_FIELDS = ("trials", "duration", "seed", "strategies", "extra_strategies", "no_oracle", "sensitivities",
+                  "decision_times", "fovs", "noises", "detector", "results")
+"""The arguments a ``study_registry.StudyRequest`` takes by the same name."""
 
 
 def _parser():
     parser = OneLineParser(
-        prog="run_experiment.py", description=__doc__,
+        prog="run_experiment.py",
+        description=__doc__ + "\ngaze strategies:\n" + strategies_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--study", required=True,
-                        choices=RESULT_STUDIES + STUDIES + ("all",))
+    parser.add_argument("--study", required=True, choices=registry.study_names())
     parser.add_argument("--trials", type=bounded(int, 1, MAX_TRIALS),
                         help="trials per condition (default 15, as the "
                         f"paper; map 10; at most {MAX_TRIALS:,})")
@@ -167,21 +143,23 @@ def _parser():
                         f"{os.cpu_count()} cores")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run the trials on the Dask scheduler at "
-                        "ADDRESS (e.g. tcp://10.0.0.1:8786), or 'local' "
-                        "for a Dask cluster of --workers processes here")
+                        "ADDRESS (e.g. tcp://10.0.0.1:8786), 'local' "
+                        "for a Dask cluster of --workers processes here, or "
+                        "'inline' for one trial after another in this "
+                        "process")
     parser.add_argument("--output", type=output_path,
                         help="output folder (default out/experiments/"
                         "<study>)")
     parser.add_argument("--seed", type=int, default=0,
                         help="base seed: trial i has seed SEED + i")
     parser.add_argument("--extra-strategies", nargs="*", default=[],
-                        choices=STRATEGY_NAMES, metavar="NAME",
+                        choices=strategy_names(), metavar="NAME",
                         help="more strategies for the paper study, e.g. "
                         "uncertainty reward_uncertainty full_information")
     parser.add_argument("--no-oracle", action="store_true",
                         help="paper or fig5 study without the oracle "
                         "condition")
-    parser.add_argument("--strategies", nargs="+", choices=STRATEGY_NAMES,
+    parser.add_argument("--strategies", nargs="+", choices=strategy_names(),
                         metavar="NAME",
                         help="strategies of a sweep or map (default reward "
                         "random round_robin), or a subset of fig5's or "
@@ -193,10 +171,10 @@ def _parser():
                         "the range of task.grasp_sensitivity)")
     parser.add_argument("--values", nargs="+", metavar="V",
                         help="levels of a sweep (default: noise "
-                        f"{' '.join(map(str, ex.DEFAULT_NOISE_VALUES))}; "
-                        f"fov {' '.join(map(str, ex.DEFAULT_FOV_VALUES))}; "
+                        f"{' '.join(map(str, study_specs.DEFAULT_NOISE_VALUES))}; "
+                        f"fov {' '.join(map(str, study_specs.DEFAULT_FOV_VALUES))}; "
                         "decision_time "
-                        f"{' '.join(ex.DEFAULT_DECISION_TIMES)})")
+                        f"{' '.join(study_specs.DEFAULT_DECISION_TIMES)})")
     parser.add_argument("--decision-times", nargs="+", metavar="MODE",
                         help="fig5/hand_eye decision-time conditions: "
                         "modes (zero, measured, or one the scenario adds) "
@@ -241,9 +219,7 @@ def _arguments(argv):
         parser.exit(EXIT_USAGE)
     args = parser.parse_args(argv)
     if args.trials is None:
-        args.trials = DEFAULT_TRIALS.get(args.study, 15)
-    if args.trials < 1:
-        parser.error(f"--trials must be at least 1, got {args.trials}")
+        args.trials = (15 if args.study == "all" else registry.study(args.study).default_trials)
     if not (math.isfinite(args.duration)
             and 0 < args.duration <= MAX_TRIAL_SECONDS):
         parser.error("--duration must be a positive number of seconds, at "
@@ -261,12 +237,12 @@ def _arguments(argv):
     if args.study == "hand_eye" and args.no_logs:
         parser.error("--no-logs: the hand_eye study reads the trial logs")
     args.levels = {}
-    chosen = STUDIES if args.study == "all" else (args.study,)
-    for study in [s for s in chosen if s in STUDIES[1:] and args.values]:
-        try:
-            args.levels[study] = _levels(study, args.values)
-        except ValueError as error:
-            parser.error(f"--values for the {study} study: {error}")
+    for study in registry.chosen_studies(args.study):
+        if args.values and study.name in registry.SWEEP_FACTORS:
+            try:
+                args.levels[study.name] = _levels(study.name, args.values)
+            except ValueError as error:
+                parser.error(f"--values for the {study.name} study: {error}")
     return args
 
 
@@ -283,9 +259,10 @@ def _check_workers(parser, args):
 
 
 def _refuse_unused_flags(parser, args):
-    """One line for the first flag given that the study does not use."""
+    """One line for the first flag given that the study does not use (a
+    flag ignored without a word would mislead)."""
     defaults = _parser()
-    for name, studies_using in STUDY_FLAGS.items():
+    for name, studies_using in registry.flag_users().items():
         given = getattr(args, name) != defaults.get_default(name)
         if given and args.study not in studies_using:
             flag = "--" + name.replace("_", "-")
@@ -313,190 +290,41 @@ def _levels(study, values):
     return levels
 
 
-def _map_fovs(args, base_yaml):
-    return tuple(args.fovs or study_specs.map_fovs(studies.fov_y_degrees(
-        LoadScenario(data=base_yaml).camera)))
+def _request(args, study) -> registry.StudyRequest:
+    """The study's request from the parsed arguments."""
+    fields = {name: getattr(args, name) for name in REQUEST_FIELDS}
+    for name in ("strategies", "sensitivities", "decision_times", "fovs", "noises"):
+        fields[name] = tuple(fields[name]) if fields[name] else None
+    fields["extra_strategies"] = tuple(fields["extra_strategies"])
+    levels = args.levels.get(study.name)
+    return registry.StudyRequest(**fields, levels=tuple(levels) if levels else None)
 
 
-def _map_noises(args):
-    return tuple(args.noises or study_specs.DEFAULT_MAP_NOISES)
-
-
-def _result_specs(study, args, base_yaml):
-    if study == "map":
-        grid = ex.ConditionGrid(
-            strategies=tuple(args.strategies or ex.PAPER_STRATEGIES),
-            sensitivities=tuple(args.sensitivities
-                                or study_specs.DEFAULT_MAP_SENSITIVITIES),
-            trials=args.trials, base_seed=args.seed,
-            duration=args.duration)
-        return grid.map(_map_fovs(args, base_yaml), _map_noises(args),
-                        args.detector or "projection")
-    grid = ex.ConditionGrid(
-        sensitivities=tuple(args.sensitivities or ex.PAPER_SENSITIVITIES),
-        trials=args.trials, base_seed=args.seed, duration=args.duration)
-    if study == "goals":
-        return grid.goals(args.strategies)
-    return grid.fig5(args.decision_times, args.strategies,
-                     oracle=not args.no_oracle)
-
-
-def _missing_models(specs, base_yaml) -> dict:
-    """path -> LearntSetting of the observation models the specs' scenarios
-    name that do not exist (a model that exists but was learnt for another
-    setting is refused later, by the scenario check)."""
-    missing = {}
-    for overrides in dict.fromkeys(spec.overrides for spec in specs):
-        spec = next(s for s in specs if s.overrides == overrides)
-        scenario = ex.build_scenario(spec, base_yaml, check_files=False)
-        path = scenario.perception.observation_model_file()
-        if not RepositoryPath(path).exists():
-            missing[path] = learnt_setting(scenario)
-    return missing
-
-
-def learn_models(specs, args, base_yaml) -> int:
-    """Learns the observation models the study lacks, one after the other
-    (each uses --workers processes)."""
-    import subprocess
-    missing = _missing_models(specs, base_yaml)
-    if not missing:
-        print("every observation model of the study exists")
-    for path, setting in missing.items():
-        command = [sys.executable] + learn_model_command(
-            setting, path, args.workers)
-        print(" ".join(command[1:]), flush=True)
-        if subprocess.run(command, cwd=REPOSITORY_ROOT).returncode != 0:
-            return _fail(f"learning {path} ({setting.describe()}) failed")
-    return 0
-
-
-def _specs(study, args, base_yaml=""):
-    if study in RESULT_STUDIES:
-        return _result_specs(study, args, base_yaml)
-    sweep = study != "paper"
-    sensitivities = tuple(args.sensitivities or (
-        (0.01,) if sweep else ex.PAPER_SENSITIVITIES))
-    if sweep:
-        strategies = tuple(args.strategies or ex.PAPER_STRATEGIES)
-    else:
-        strategies = tuple(dict.fromkeys(
-            (args.strategies or list(ex.PAPER_STRATEGIES))
-            + list(args.extra_strategies)))
-    grid = ex.ConditionGrid(strategies=strategies,
-                            sensitivities=sensitivities, trials=args.trials,
-                            base_seed=args.seed, duration=args.duration)
-    if study == "paper":
-        return grid.paper(oracle=not args.no_oracle)
-    levels = args.levels.get(study)
-    if study == "noise":
-        return grid.noise(levels or ex.DEFAULT_NOISE_VALUES)
-    if study == "fov":
-        return grid.field_of_view(levels or ex.DEFAULT_FOV_VALUES)
-    return grid.decision_time(levels or ex.DEFAULT_DECISION_TIMES)
-
-
-def run_study(study, args, base_yaml, output: Path):
-    """Runs one study into ``output``; returns its report and rows."""
-    write_whole(output / "base_scenario.yaml", base_yaml)
-    specs = _specs(study, args, base_yaml)
-    workers = min(args.workers, len(specs))   # the runner starts no more
-    where = (f"{workers} workers" if args.scheduler is None else
-             f"a Dask cluster of {workers} workers"
-             if args.scheduler == "local" else f"Dask at {args.scheduler}")
-    print(f"{study}: {len(specs)} trials of {args.duration:g} s on "
-          f"{where} -> {output}", flush=True)
-    start = time.perf_counter()
-    rows = ex.run_trials(specs, base_yaml, workers=args.workers,
-                         progress=not args.no_progress,
-                         csv_path=output / "results.csv",
-                         log_dir=None if args.no_logs else output / "logs",
-                         retry_failed=args.retry_failed,
-                         scheduler=args.scheduler)
-    wall = time.perf_counter() - start
-    stats = ex.condition_stats(rows)
-    trials = max(e["n"] for e in stats) if stats else 0
-    title = (f"{study}: {trials} trials of {args.duration:g} s per "
-             "condition")
-    report = ex.markdown_report(rows, title=title)
-    report += (f"\nWall time of this run: {wall:.0f} s on {where} "
-               f"({len(specs)} trials in the study; trials already "
-               "in results.csv were not run again).\n")
-    summary_name = "summary_hand_eye.md" if study == "hand_eye" \
-        else "summary.md"   # hand_eye shares the fig5 output folder
-    write_whole(output / summary_name, report)
-    if study in RESULT_STUDIES:
-        _write_results(study, args, rows, output, trials)
-    elif any(e["n"] for e in stats):
-        if study == "paper":
-            figure = output / "objects_placed.png"
-            plot_paper(stats, family_tests(rows), figure,
-                       f"Objects correctly placed ({trials} trials of "
-                       f"{args.duration:g} s per bar)")
-        else:
-            figure = output / f"{study}_sweep.png"
-            plot_sweep(stats, figure, SWEEP_FACTORS[study],
-                       f"Objects placed vs {SWEEP_FACTORS[study]} "
-                       f"({trials} trials of {args.duration:g} s per point)")
-        print(f"wrote {figure}")
-    print(f"wrote {output / 'results.csv'} and {output / summary_name}")
-    print(f"wall time {wall:.0f} s")
-    return report, rows
-
-
-def _write_results(study, args, rows, output, trials):
-    """The small result files of a fig5, map, hand_eye or goals study."""
-    folder = args.results or Path("results") / study
-    length = f"{trials} trials of {args.duration:g} s per condition"
-    if study == "fig5":
-        studies.write_fig5(rows, folder, f"Objects correctly placed "
-                           f"({length})")
-    elif study == "map":
-        studies.write_map(rows, folder, f"Where reward-based gaze helps "
-                          f"({length}, {args.detector} detector)")
-    elif study == "goals":
-        studies.write_goals(rows, folder, f"Arms that choose among goals "
-                            f"({length})")
-    else:
-        studies.write_hand_eye(rows, output / "logs", folder,
-                               f"Hand-eye timing ({length})")
-    print(f"wrote the result files into {folder}")
+def _settings(args) -> study_runs.RunSettings:
+    return study_runs.RunSettings(workers=args.workers, scheduler=args.scheduler, progress=not args.no_progress,
+                                  keep_logs=not args.no_logs, retry_failed=args.retry_failed)
 
 
 def report_only(args) -> int:
-    """Rewrites a fig5, map or goals study's result files from its results.csv,
-    running nothing."""
-    path = (args.results or Path("results") / args.study) / "results.csv"
+    """Rewrites a study's result files from its results.csv, running
+    nothing."""
+    study = registry.study(args.study)
+    request = _request(args, study)
+    path = study.results_folder(request) / "results.csv"
     try:
-        rows = ex.read_rows(path)
+        rows = read_rows(path)
     except UnreadableResults as error:
         return _fail(f"--report-only: {path} {error}")
     if not rows:
         return _fail(f"--report-only: no trials in {path}")
-    args.duration = max(r["duration"] for r in rows)
-    trials = max(e["n"] for e in ex.condition_stats(rows))
-    _write_results(args.study, args, rows, None, trials)
+    print(f"wrote the result files into {study_runs.rewrite_results(study, request, rows)}")
     return 0
-
-
-def _check_scenarios(specs, base_yaml):
-    """Builds the Scenario of every distinct set of overrides, so that a
-    bad level or override stops the study before any trial runs. (The
-    geometry the arms must reach and the diagram's build are checked on
-    the base scenario: no study changes the workspace or the camera's
-    kind.)"""
-    seen = set()
-    for spec in specs:
-        if (spec.strategy, spec.sensitivity, spec.overrides) not in seen:
-            seen.add((spec.strategy, spec.sensitivity, spec.overrides))
-            ex.build_scenario(spec, base_yaml)
 
 
 def _output_folder(study, args) -> Path:
     if args.output is None:
-        return Path("out/experiments") / (
-            "fig5" if study == "hand_eye" else study)
-    return args.output / study if args.study == "all" else args.output
+        return study_runs.default_output(study)
+    return args.output / study.name if args.study == "all" else args.output
 
 
 def _fail(message) -> int:
@@ -520,18 +348,19 @@ def _main(argv) -> int:
     except ScenarioError as error:
         return _fail(error)
     base_yaml = ScenarioToYaml(base)
-    chosen = STUDIES if args.study == "all" else (args.study,)
+    chosen = registry.chosen_studies(args.study)
     try:
-        specs = [s for study in chosen for s in _specs(study, args, base_yaml)]
+        specs = [s for study in chosen for s in study_runs.study_specs(study, _request(args, study), base_yaml)]
+        missing = study_runs.missing_models(specs, base_yaml)
         if args.learn_models:
-            return learn_models(specs, args, base_yaml)
-        missing = _missing_models(specs, base_yaml)
+            error = study_runs.learn_models(missing, args.workers)
+            return _fail(error) if error else 0
         if missing:
             return _fail("no observation model " + ", ".join(
                 f"{path} ({setting.describe()})"
                 for path, setting in missing.items())
                 + ": learn them with the same command and --learn-models")
-        _check_scenarios(specs, base_yaml)
+        study_runs.check_scenarios(specs, base_yaml)
         CheckScenarioRuns(base)
     except ScenarioError as error:
         return _fail(error)
@@ -557,10 +386,10 @@ def _run_studies(args, base_yaml, outputs) -> int:
     reports, all_failed = [], []
     try:
         for study, output in outputs.items():
-            report, rows = run_study(study, args, base_yaml, output)
+            report, rows = study_runs.run_study(study, _request(args, study), _settings(args), base_yaml, output)
             reports.append(report)
             if rows and not any(r["status"] == "ok" for r in rows):
-                all_failed.append(study)
+                all_failed.append(study.name)
     except ConnectionError as error:
         return _fail(f"--scheduler: {error}")
     except KeyboardInterrupt:

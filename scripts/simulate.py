@@ -21,6 +21,7 @@ be written (a full disk: one line, no half-written file left); 130 stopped
 by Ctrl-C.
 """
 
+import argparse
 import logging
 import math
 import sys
@@ -28,7 +29,7 @@ import time
 from pathlib import Path
 
 from gazedrake.command_line import EXIT_USAGE, OneLineParser, output_path, run_main
-from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.decision.strategies import strategies_help, strategy_names
 from gazedrake.experiment import hand_eye
 from gazedrake.output_files import write_whole
 from gazedrake.scenario import (
@@ -45,7 +46,9 @@ from gazedrake.task_model import SIDES
 def _arguments(argv):
     parser = OneLineParser(prog="simulate.py",
                            description=__doc__.splitlines()[0],
-                           epilog=__doc__.split("\n\n")[-1].strip())
+                           epilog=__doc__.split("\n\n")[-1].strip()
+                           + "\n\ngaze strategies:\n" + strategies_help(),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario", type=Path,
                         default=DEFAULT_SCENARIO_FILE,
                         help="scenario YAML (default: the paper's set-up)")
@@ -53,9 +56,9 @@ def _arguments(argv):
                         help="simulated seconds (default: the scenario's; "
                         f"at most {MAX_TRIAL_SECONDS:g})")
     parser.add_argument("--seed", type=int, help="random seed (>= 0)")
-    parser.add_argument("--strategy", choices=STRATEGY_NAMES,
-                        help="gaze strategy (default: the scenario's, "
-                        "reward)")
+    parser.add_argument("--strategy", choices=strategy_names(), metavar="NAME",
+                        help="gaze strategy, one of those listed below "
+                        "(default: the scenario's, reward)")
     parser.add_argument("--output", type=output_path, default=Path("out/trial"),
                         help="output folder (default: out/trial)")
     parser.add_argument("--set", dest="overrides", default=None,

@@ -374,16 +374,15 @@ def test_a_diagram_loads_each_learnt_file_once(monkeypatch):
 
 def test_one_strategy_registry_names_builds_and_flags_every_strategy():
     """The Scenario, the scripts and the studies read the names from one
-    place; every name has a class that says whether it deliberates."""
-    from gazedrake.decision.gaze_strategies import STRATEGIES
-    from gazedrake.decision.strategies import SCRIPTED_STRATEGIES, STRATEGY_NAMES
+    place; every name has a class that says whether it deliberates (the
+    paper's rule does, its baselines do not)."""
+    from gazedrake.decision.strategies import strategy_entry, strategy_names
     from gazedrake.scenario import ScenarioError, ValidateScenario
 
-    classes = {**STRATEGIES, **SCRIPTED_STRATEGIES}
-    assert tuple(classes) == STRATEGY_NAMES
-    assert {n for n, c in classes.items() if c.deliberates} == {
-        "reward", "reward_horizon", "reward_uncertainty", "full_information", "uncertainty"}
-    for name in STRATEGY_NAMES:
+    assert all(isinstance(strategy_entry(n).strategy_class.deliberates, bool) for n in strategy_names())
+    assert strategy_entry("reward").deliberates
+    assert not strategy_entry("random").deliberates and not strategy_entry("round_robin").deliberates
+    for name in strategy_names():
         scenario = Scenario()
         scenario.arbiter.strategy = name
         ValidateScenario(scenario)

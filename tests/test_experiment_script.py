@@ -67,13 +67,14 @@ def test_no_arguments_print_usage_and_exit_code_2():
 
 def test_a_study_whose_every_trial_failed_exits_1(tmp_path, capsys,
                                                   monkeypatch):
+    from gazedrake.experiment import study_runs
     from gazedrake.experiment.worker import spec_row
     script = _script()
 
     def every_trial_fails(specs, base_yaml, **kwargs):
         return [spec_row(s, s.key(base_yaml), "error", "RuntimeError: boom")
                 for s in specs]
-    monkeypatch.setattr(script.ex, "run_trials", every_trial_fails)
+    monkeypatch.setattr(study_runs, "run_trials", every_trial_fails)
     assert script.main(["--study", "decision_time", "--values", "zero",
                         "--strategies", "random", "--output", str(tmp_path)]
                        + SMALL) == 1

@@ -12,6 +12,8 @@ import pytest
 from conftest import REPOSITORY, load_script
 
 from gazedrake import scenario as scenario_module
+from gazedrake.decision import decision_time
+from gazedrake.decision.strategies import fig5_strategies, strategy_names
 from gazedrake.experiment import hand_eye, specs, studies
 from gazedrake.experiment.figures import map_figure
 from gazedrake.experiment.statistics import map_cells
@@ -29,7 +31,7 @@ def _seeds_by_group(grid_specs):
 def test_fig5_grid_has_every_strategy_oracle_sensitivity_and_decision_time():
     grid = specs.ConditionGrid(trials=3, base_seed=10, duration=5.0)
     built = grid.fig5(["zero", "measured"])
-    conditions = specs.FIG5_STRATEGIES + (specs.ORACLE_CONDITION,)
+    conditions = fig5_strategies() + (specs.ORACLE_CONDITION,)
     assert len(built) == len(conditions) * 2 * 2 * 3
     groups = _seeds_by_group(built)
     assert len(groups) == len(conditions) * 2 * 2
@@ -46,9 +48,10 @@ def test_fig5_grid_has_every_strategy_oracle_sensitivity_and_decision_time():
 
 
 def test_fig5_runs_strategies_and_charge_modes_the_scenario_offers():
-    assert set(specs.FIG5_STRATEGIES) <= set(scenario_module.STRATEGY_NAMES)
-    assert "static" in specs.FIG5_STRATEGIES
-    assert specs.PAPER_CHARGE_MODE in scenario_module.DECISION_TIME_MODES
+    assert set(fig5_strategies()) <= set(strategy_names())
+    assert {"reward", "reward_horizon", "random", "round_robin", "static"} <= set(fig5_strategies())
+    assert "arm_targets" not in fig5_strategies()
+    assert decision_time.PAPER in scenario_module.DECISION_TIME_MODES
     assert specs.fig5_decision_times() == ("zero", "paper")
     built = specs.ConditionGrid(trials=1).fig5()
     assert {s.condition for s in built} >= {"static", "reward"}
@@ -365,7 +368,7 @@ def test_fig5_results_report_uncharged_conditions_under_both_levels(
 def test_fig5_runs_a_condition_charged_nothing_once():
     built = specs.ConditionGrid(trials=2).fig5(["zero", "paper"])
     at = {(s.condition, s.level) for s in built}
-    for strategy in specs.FIG5_STRATEGIES:
+    for strategy in fig5_strategies():
         charged = specs.deliberates(strategy)
         assert ((strategy, "paper") in at) == charged
         assert (strategy, "zero") in at

@@ -8,7 +8,6 @@ from scipy import stats
 
 from gazedrake.decision import gaze_values as gv
 from gazedrake.decision.gaze_strategies import (
-    STRATEGIES,
     FullInformationStrategy,
     GazeChoice,
     GazeProblem,
@@ -25,6 +24,7 @@ from gazedrake.decision.gaze_strategies import (
     spawn_spread,
     uncertainty_reductions,
 )
+from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.observation_model import ObservationModel
@@ -297,12 +297,12 @@ def test_a_search_point_counts_only_the_unseen_objects_of_the_cells_in_its_view(
 
 # --- every strategy ---------------------------------------------------------------------
 
-@pytest.mark.parametrize("name", sorted(STRATEGIES))
+@pytest.mark.parametrize("name", sorted(n for n in strategy_names() if not strategy_entry(n).scripted))
 def test_every_strategy_answers_a_gaze_choice_with_a_plain_log(q, model, name):
     beliefs = [_belief(0, (0.35, -0.3), 0.01, kind="container"), _belief(2, (0.45, -0.1), 0.015)]
     arms = [ArmOutlook("right", TO_GRASP, 2), ArmOutlook("left", IDLE, needs_search=True)]
     problem = _problem(q, model, arms, beliefs, staleness={"right": 1.0, "left": np.inf})
-    choice = STRATEGIES[name]().decide(problem)
+    choice = strategy_entry(name).strategy_class().decide(problem)
     assert isinstance(choice, GazeChoice) and choice.point.shape == (3,)
     candidate = choice.values["candidate"]
     np.testing.assert_array_equal(choice.point, problem.candidates[candidate])

@@ -13,7 +13,8 @@ from gazedrake.control.arm_option_controller import MOVING
 from gazedrake.control.policies import arm_outlook
 from gazedrake.decision import gaze_values as gv
 from gazedrake.decision import horizon_values as hv
-from gazedrake.decision.gaze_strategies import STRATEGIES, HorizonRewardStrategy, RewardStrategy
+from gazedrake.decision.gaze_strategies import HorizonRewardStrategy, RewardStrategy
+from gazedrake.decision.strategies import strategy_entry
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.task_model import OPTION_MEAN_DURATIONS as D
@@ -169,7 +170,8 @@ def test_an_arm_that_needs_a_search_looks_by_the_search_value(q, model):
 
 
 def test_it_is_registered_and_deliberates():
-    assert STRATEGIES["reward_horizon"] is HorizonRewardStrategy and HorizonRewardStrategy.deliberates
+    entry = strategy_entry("reward_horizon")
+    assert entry.strategy_class is HorizonRewardStrategy and entry.deliberates and entry.in_fig5
 
 
 # --- the winner's curse -------------------------------------------------------------------------------

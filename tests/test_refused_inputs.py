@@ -325,7 +325,7 @@ def test_a_full_disk_when_the_trial_log_is_written_leaves_none(tmp_path, monkeyp
 @pytest.mark.parametrize("script, argv, patched", [
     ("simulate", ["--duration", "1", "--no-replay", "--output", OUT], "_run"),
     ("run_experiment", ["--study", "decision_time", "--values", "zero", "--strategies", "random",
-                        *STUDY], "run_study"),
+                        *STUDY], "_run_studies"),
 ])
 def test_an_internal_error_has_its_own_exit_code(tmp_path, capsys, monkeypatch, script, argv,
                                                  patched):

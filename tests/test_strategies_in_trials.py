@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from conftest import deterministic_scenario
 
-from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.decision.strategies import strategy_names
 from gazedrake.trial import RunTrial
 
-MOVING_STRATEGIES = [name for name in STRATEGY_NAMES if name != "static"]
+MOVING_STRATEGIES = [name for name in strategy_names() if name != "static"]
 """The static gaze never sees a container (the premise of
 test_setup_premises: one fixation cannot serve both arms, nor, from the
 table centre, either arm's container), so it cannot place anything."""

@@ -19,6 +19,7 @@ import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
+from gazedrake.decision import decision_time
 from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.event_clock import DeclareEventUpdate
@@ -198,8 +199,8 @@ class GazeArbiter(LeafSystem):
         start = wall_clock.perf_counter()
         decision = self._strategy.decide(inputs)
         elapsed = wall_clock.perf_counter() - start
-        charged = {"measured": elapsed, "fixed": self._fixed,
-                   "zero": 0.0, "paper": self._paper}[self._mode]
+        charged = {decision_time.MEASURED: elapsed, decision_time.FIXED: self._fixed,
+                   decision_time.ZERO: 0.0, decision_time.PAPER: self._paper}[self._mode]
         if self._shortest > 0.0:
             charged = max(charged, self._shortest)
         log.record(time, "decision", point=decision.point,

@@ -549,16 +549,3 @@ class SpragueBallardStrategy:
         candidate = int(np.flatnonzero(problem.entity_ids == entity)[0])
         return _choice(problem, candidate, {**log, "basis": "value"})
 
-
-STRATEGIES = {
-    "reward": RewardStrategy,
-    "reward_horizon": HorizonRewardStrategy,
-    "random": RandomStrategy,
-    "round_robin": RoundRobinStrategy,
-    "uncertainty": UncertaintyStrategy,
-    "reward_uncertainty": RewardUncertaintyStrategy,
-    "full_information": FullInformationStrategy,
-    "sprague_ballard": SpragueBallardStrategy,
-    "static": StaticStrategy,
-}
-"""Strategy name (as in the Scenario) -> class; every class builds with no arguments."""

@@ -1,4 +1,5 @@
-"""Gaze strategies as the arbiter calls them: ``decide(DecisionInputs)``.
+"""Gaze strategies as the arbiter calls them: ``decide(DecisionInputs)``,
+and the registry of every strategy a Scenario can name.
 
 ``ArmTargetsStrategy`` is the scripted one of the world-only set-up: it
 looks at each arm's current target in turn. ``ProblemStrategy`` adapts the
@@ -6,21 +7,25 @@ strategies of ``gaze_strategies`` to the arms' outlooks, the decision each
 faces next as the arm publishes it (eqs. 4-8 value the next decision: an
 option under way counts as ended at its current goal).
 
-The registry of strategies is here: ``STRATEGY_NAMES`` (what a Scenario
-can name, the scripts offer and the studies run) and their classes
-(``gaze_strategies.STRATEGIES`` and ``SCRIPTED_STRATEGIES``); each class
-says whether it deliberates (``deliberates``: the reward-type strategies,
-which weigh imagined observations and are charged the paper's decision
-time).
+The registry (``strategy_entry``, ``strategy_names``) holds one
+``StrategyEntry`` per strategy: its class (whose ``deliberates`` says
+whether it weighs imagined observations and is charged the paper's
+decision time), a one-line summary for the scripts' help, its colour in
+the figures, whether the Fig. 5 study runs it, and the arbiter field that
+holds the least time its looks hold the eyes, if any. The Scenario's
+check, the scripts, the studies and the figures read it; adding a strategy
+is its class, its test, one entry here and the README.
 """
 
+import contextlib
 import dataclasses as dc
 
 import numpy as np
 
 from gazedrake.arm_model.qmdp import ArmModel
+from gazedrake.decision import gaze_strategies as gs
 from gazedrake.decision.decision_inputs import DecisionInputs
-from gazedrake.decision.gaze_strategies import STRATEGIES, GazeChoice, GazeProblem
+from gazedrake.decision.gaze_strategies import GazeChoice, GazeProblem
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import SIDES
 
@@ -47,13 +52,118 @@ class ArmTargetsStrategy:
                           {"arm": side})
 
 
-SCRIPTED_STRATEGIES = {"arm_targets": ArmTargetsStrategy}
-"""Strategies that read the arbiter's inputs directly instead of solving a
-``GazeProblem``."""
+@dc.dataclass(frozen=True)
+class StrategyEntry:
+    """One gaze strategy as the project knows it."""
 
-STRATEGY_NAMES = (*STRATEGIES, *SCRIPTED_STRATEGIES)
-"""Every strategy a Scenario can name: the ``gaze_strategies`` registry,
-then the scripted ones."""
+    name: str
+    """What a Scenario's ``arbiter.strategy`` names."""
+
+    strategy_class: type
+    """A ``gaze_strategies`` strategy, built with no arguments; or, when
+    ``scripted``, one that reads the arbiter's inputs directly, built with
+    ``search_points`` (side -> point)."""
+
+    summary: str
+    """One line for the scripts' help."""
+
+    colour: str | None = None
+    """Its colour in the figures (a matplotlib colour); None: one of the
+    palette's by position."""
+
+    in_fig5: bool = True
+    """Whether the Fig. 5 study runs it."""
+
+    scripted: bool = False
+
+    fixation_time_field: str = ""
+    """The ``arbiter`` field of the least time a look of this strategy holds
+    the eyes ("": none)."""
+
+    @property
+    def deliberates(self) -> bool:
+        """Whether it weighs imagined observations (charged the paper's
+        decision time) or chooses almost instantly."""
+        return bool(self.strategy_class.deliberates)
+
+
+_REGISTRY: dict[str, StrategyEntry] = {}
+
+
+def register_strategy(entry: StrategyEntry) -> StrategyEntry:
+    """Adds ``entry`` to the registry; a name taken is refused."""
+    if entry.name in _REGISTRY:
+        raise ValueError(f"gaze strategy {entry.name!r} is already registered")
+    if not isinstance(getattr(entry.strategy_class, "deliberates", None), bool):
+        raise ValueError(f"gaze strategy {entry.name!r}: its class must say whether it deliberates")
+    _REGISTRY[entry.name] = entry
+    return entry
+
+
+def unregister_strategy(name: str) -> None:
+    """Removes a strategy ``register_strategy`` added."""
+    del _REGISTRY[name]
+
+
+@contextlib.contextmanager
+def registered_strategy(entry: StrategyEntry):
+    """``entry`` registered for the duration of a ``with`` block."""
+    register_strategy(entry)
+    try:
+        yield entry
+    finally:
+        unregister_strategy(entry.name)
+
+
+def strategy_names() -> tuple[str, ...]:
+    """Every registered strategy's name, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def strategy_entry(name: str) -> StrategyEntry:
+    """The registered strategy ``name``; ValueError naming the registered ones."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown gaze strategy {name!r}; registered: {', '.join(_REGISTRY)}") from None
+
+
+def strategies_help() -> str:
+    """One line per registered strategy, its name and summary, for the
+    scripts' help."""
+    width = max(map(len, _REGISTRY)) + 2
+    return "\n".join(f"  {e.name:<{width}}{e.summary}" for e in _REGISTRY.values())
+
+
+def fig5_strategies() -> tuple[str, ...]:
+    """The strategies the Fig. 5 study runs, in registration order."""
+    return tuple(e.name for e in _REGISTRY.values() if e.in_fig5)
+
+
+for _entry in (
+    StrategyEntry("reward", gs.RewardStrategy, "the paper's rule (eqs. 4-8): the look of largest expected gain",
+                  colour="tab:blue"),
+    StrategyEntry("reward_horizon", gs.HorizonRewardStrategy,
+                  "reward over every arm's next two decisions, summed over arms, unbiased", colour="tab:cyan"),
+    StrategyEntry("random", gs.RandomStrategy, "the paper's baseline: an entity of memory at random",
+                  colour="tab:orange"),
+    StrategyEntry("round_robin", gs.RoundRobinStrategy, "the paper's baseline: the entities of memory in a loop",
+                  colour="tab:green"),
+    StrategyEntry("uncertainty", gs.UncertaintyStrategy, "the largest expected reduction of uncertainty",
+                  colour="tab:purple"),
+    StrategyEntry("reward_uncertainty", gs.RewardUncertaintyStrategy, "the largest V^p, V^o not subtracted",
+                  colour="tab:brown"),
+    StrategyEntry("full_information", gs.FullInformationStrategy,
+                  "reward with a look that makes the fixated entity's location certain", colour="tab:pink"),
+    StrategyEntry("sprague_ballard", gs.SpragueBallardStrategy,
+                  "Sprague and Ballard (2003): the goal module of largest loss from uncertainty",
+                  colour="tab:red", in_fig5=False, fixation_time_field="sprague_ballard_fixation_time"),
+    StrategyEntry("static", gs.StaticStrategy, "always the table centre"),
+    StrategyEntry("arm_targets", ArmTargetsStrategy, "scripted: each arm's target in turn", colour="tab:olive",
+                  in_fig5=False, scripted=True),
+):
+    register_strategy(_entry)
+del _entry
 
 
 @dc.dataclass(frozen=True)
@@ -89,7 +199,7 @@ class ProblemStrategy:
     and so is its side's spawn region, where no object appears."""
 
     def __init__(self, *, name, settings: ProblemSettings):
-        self._strategy = STRATEGIES[name]()
+        self._strategy = strategy_entry(name).strategy_class()
         self._settings = settings
 
     @property

@@ -10,8 +10,12 @@ two-tailed unpaired t-tests. The modules, by concern:
   sweeps), ``build_scenario`` (a spec's Scenario);
 - ``worker``: ``run_one`` (one trial to one results row) and the local
   worker process;
-- ``runner``: ``run_trials`` on local worker processes or a Dask
-  scheduler, with resume, crash recovery and a clean stop on Ctrl-C;
+- ``runner``: ``run_trials`` on local worker processes, in this process
+  or on a Dask scheduler, with resume, crash recovery and a clean stop on
+  Ctrl-C;
+- ``study_registry``: every study a command can run (its grid, flags,
+  output and result files) and ``study_runs``, which runs one and writes
+  its reports (``scripts/run_experiment.py`` parses arguments over them);
 - ``results_file``: the results CSV, safe against torn rows;
 - ``statistics``: means and confidence intervals, Welch and paired tests,
   Holm-corrected over a study's family;
@@ -27,7 +31,6 @@ from gazedrake.experiment.specs import (
                                         DEFAULT_DECISION_TIMES,
                                         DEFAULT_FOV_VALUES,
                                         DEFAULT_NOISE_VALUES,
-                                        EXTRA_STRATEGIES,
                                         ORACLE_CONDITION,
                                         PAPER_SENSITIVITIES,
                                         PAPER_STRATEGIES,
@@ -41,7 +44,7 @@ from gazedrake.experiment.worker import run_one
 
 __all__ = [
     "COLUMNS", "DEFAULT_DECISION_TIMES", "DEFAULT_FOV_VALUES",
-    "DEFAULT_NOISE_VALUES", "EXTRA_STRATEGIES", "ORACLE_CONDITION",
+    "DEFAULT_NOISE_VALUES", "ORACLE_CONDITION",
     "PAPER_SENSITIVITIES", "PAPER_STRATEGIES", "SPEC_FIELDS",
     "ConditionGrid", "TrialSpec", "build_scenario", "condition_stats",
     "markdown_report", "mean_ci", "paired_tests", "read_rows", "run_one",

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.experiment.specs import ORACLE_CONDITION
 from gazedrake.experiment.statistics import condition_order, level_order
 from gazedrake.output_files import save_whole
@@ -18,14 +19,12 @@ def _pyplot():
 
 
 def _colours(conditions):
+    """Condition -> colour: a strategy's registered colour, grey for the
+    oracle, else the palette's by position."""
     palette = _pyplot().get_cmap("tab10").colors
-    fixed = {"reward": palette[0], "random": palette[1],
-             "round_robin": palette[2], "uncertainty": palette[4],
-             "reward_uncertainty": palette[5],
-             "full_information": palette[6], "reward_horizon": palette[9], ORACLE_CONDITION: (0.45,) * 3,
-             "sprague_ballard": palette[3],
-             "arm_targets": palette[8]}
-    return {c: fixed.get(c, palette[(i + 3) % 10])
+    fixed = {name: strategy_entry(name).colour for name in strategy_names()}
+    fixed[ORACLE_CONDITION] = (0.45,) * 3
+    return {c: fixed.get(c) or palette[(i + 3) % 10]
             for i, c in enumerate(conditions)}
 
 

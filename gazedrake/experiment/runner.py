@@ -2,8 +2,10 @@
 
 ``run_trials`` owns the results CSV, the event logs and the progress bar;
 the trials themselves run on a backend: ``LocalPool`` (worker processes of
-this machine, the default) or ``DaskBackend`` (a Dask distributed
-scheduler: a cluster, or a local one it starts). Both give the same rows:
+this machine, the default), ``InlineBackend`` (one after another in this
+process: for a debugger, or for strategies registered at run time) or
+``DaskBackend`` (a Dask distributed scheduler: a cluster, or a local one
+it starts). Both give the same rows:
 each trial builds its own diagram from the base scenario's YAML text and
 its spec, and depends on nothing else.
 
@@ -24,7 +26,7 @@ import time
 from pathlib import Path
 
 from gazedrake.experiment.results_file import ResultsFile, drop_failed, read_rows, set_aside_unreadable
-from gazedrake.experiment.worker import THREAD_VARIABLES, TrialOutcome, serve, spec_row
+from gazedrake.experiment.worker import THREAD_VARIABLES, TrialOutcome, run_one, serve, spec_row
 from gazedrake.output_files import write_whole
 
 POLL_PERIOD = 0.2
@@ -52,7 +54,8 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
 
     ``scheduler`` None runs ``workers`` local worker processes, each
     replaced after ``tasks_per_worker`` trials (Python systems leak a
-    little); "local" starts a Dask ``LocalCluster`` of ``workers``
+    little); "inline" runs the trials in this process, one after another;
+    "local" starts a Dask ``LocalCluster`` of ``workers``
     processes; anything else is a Dask scheduler's address. No more
     local processes start than there are trials left to run.
     """
@@ -88,8 +91,8 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
     try:
         if todo:
             workers = min(workers, len(todo))
-            backend = (LocalPool(workers, tasks_per_worker)
-                       if scheduler is None
+            backend = (LocalPool(workers, tasks_per_worker) if scheduler is None
+                       else InlineBackend() if scheduler == "inline"
                        else DaskBackend(scheduler, workers))
             with _stop_requests() as stop, backend:
                 _drive(backend, todo, base_scenario_yaml,
@@ -130,6 +133,30 @@ def _stop_requests():
     finally:
         for number, handler in saved.items():
             signal.signal(number, handler)
+
+
+class InlineBackend:
+    """Runs each trial in this process when polled, one per poll, so that
+    a stop request is seen between trials."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._todo = collections.deque()
+
+    def submit(self, todo: dict, base_yaml: str, keep_log: bool) -> None:
+        self._todo = collections.deque(todo.items())
+        self._base_yaml, self._keep_log = base_yaml, keep_log
+
+    def pending(self) -> bool:
+        return bool(self._todo)
+
+    def poll(self, timeout: float) -> list[tuple[str, TrialOutcome]]:
+        if not self._todo:
+            return []
+        key, spec = self._todo.popleft()
+        return [(key, run_one(spec, self._base_yaml, self._keep_log))]
 
 
 def _write_log(folder: Path, key: str, data: bytes) -> None:
@@ -329,8 +356,6 @@ class DaskBackend:
             self._cluster.close()
 
     def submit(self, todo: dict, base_yaml: str, keep_log: bool) -> None:
-        from gazedrake.experiment.worker import run_one
-
         self._specs = dict(todo)
         self._futures = {
             self._client.submit(run_one, spec, base_yaml, keep_log,

@@ -10,20 +10,22 @@ import hashlib
 import json
 
 from gazedrake import scenario as scenario_module
-from gazedrake.decision.gaze_strategies import STRATEGIES
-from gazedrake.decision.strategies import SCRIPTED_STRATEGIES, STRATEGY_NAMES
+from gazedrake.decision import decision_time
+from gazedrake.decision.strategies import fig5_strategies, strategy_entry, strategy_names
 
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
-EXTRA_STRATEGIES = tuple(s for s in STRATEGY_NAMES
-                         if s not in PAPER_STRATEGIES)
 PAPER_SENSITIVITIES = (0.01, 0.02)
 ORACLE_CONDITION = "oracle"
 DEFAULT_NOISE_VALUES = (0.0, 0.5, 1.0, 2.0, 4.0)
 DEFAULT_FOV_VALUES = (30.0, 40.0, 50.0, 60.0, 70.0)
-DECISION_TIME_MODES = ("zero", "measured")
-DEFAULT_DECISION_TIMES = DECISION_TIME_MODES + ("0.25", "0.5", "1.0")
+DEFAULT_DECISION_TIMES = (decision_time.ZERO, decision_time.MEASURED, "0.25", "0.5", "1.0")
 """Decision-time levels: "zero", "measured", or seconds charged per
 decision ("fixed" mode) for every strategy alike."""
+
+
+def extra_strategies() -> tuple[str, ...]:
+    """Every registered strategy but the paper's three."""
+    return tuple(s for s in strategy_names() if s not in PAPER_STRATEGIES)
 
 
 @dc.dataclass(frozen=True)
@@ -122,7 +124,7 @@ class ConditionGrid:
     def fig5(self, decision_times=None, strategies=None,
              oracle: bool = True) -> list[TrialSpec]:
         """The paper's Fig. 5 study: every gaze strategy of
-        FIG5_STRATEGIES (or ``strategies``) and the oracle at every
+        ``fig5_strategies()`` (or ``strategies``) and the oracle at every
         sensitivity, under every decision-time condition (default
         ``fig5_decision_times()``). The grid's own ``strategies`` are not
         used. A condition charged nothing under several of the conditions
@@ -130,7 +132,7 @@ class ConditionGrid:
         once, under the first; the result files report it under all
         (``studies.with_uncharged_copies``)."""
         grid = dc.replace(self, strategies=tuple(strategies
-                                                 or FIG5_STRATEGIES))
+                                                 or fig5_strategies()))
         levels = tuple(decision_times or fig5_decision_times())
         return [dc.replace(spec, factor="decision_time",
                            level=level_text(level),
@@ -193,17 +195,6 @@ def goal_level_parts(level: str) -> tuple[str, str]:
     return choice.split()[0], arms
 
 
-FIG5_STRATEGIES = ("reward", "reward_horizon", "random", "round_robin", "static",
-                   "uncertainty", "reward_uncertainty", "full_information")
-"""The gaze strategies of the Fig. 5 study: the paper's three, a static gaze on the table centre (the control that shows
-what moving the eyes is worth) and the three rivals of the follow-up work.
-``arm_targets`` (scripted) is not a decision strategy and is left out."""
-
-PAPER_CHARGE_MODE = "paper"
-"""The arbiter's decision-time mode that charges each decision the paper's
-deterministic time (about 0.5 s for reward, nothing for a strategy that
-does not deliberate)."""
-
 MAP_FACTOR = "fov_y_deg x observation_noise"
 DEFAULT_MAP_NOISES = (0.5, 1.0, 2.0)
 DEFAULT_MAP_SENSITIVITIES = (0.005, 0.01, 0.02)
@@ -217,7 +208,7 @@ DEFAULT_MODEL_NOISE = 1.0
 def deliberates(strategy: str) -> bool:
     """Whether the strategy is charged the paper's decision time (its
     class's ``deliberates``)."""
-    return {**STRATEGIES, **SCRIPTED_STRATEGIES}[strategy].deliberates
+    return strategy_entry(strategy).deliberates
 
 
 def charged_nothing(strategy: str, level) -> bool:
@@ -226,7 +217,7 @@ def charged_nothing(strategy: str, level) -> bool:
     (the arbiter charges it 0 s). Every such level gives the strategy the
     same trials, bit for bit."""
     text = level_text(level)
-    return text == "zero" or (text == PAPER_CHARGE_MODE
+    return text == decision_time.ZERO or (text == decision_time.PAPER
                               and not deliberates(strategy))
 
 
@@ -241,7 +232,7 @@ def run_level(strategy: str, level, levels):
 
 def fig5_decision_times() -> tuple[str, str]:
     """Zero decision time, and the paper's charge."""
-    return ("zero", PAPER_CHARGE_MODE)
+    return (decision_time.ZERO, decision_time.PAPER)
 
 
 def map_fovs(base_fov_deg: float) -> tuple[float, ...]:

@@ -24,7 +24,8 @@ import warnings
 import numpy as np
 from scipy import stats as scipy_stats
 
-from gazedrake.experiment.specs import DECISION_TIME_MODES, EXTRA_STRATEGIES, ORACLE_CONDITION, PAPER_STRATEGIES
+from gazedrake.decision.decision_time import DECISION_TIME_MODES
+from gazedrake.experiment.specs import ORACLE_CONDITION, PAPER_STRATEGIES, extra_strategies
 
 GROUP_FIELDS = ("factor", "level", "sensitivity", "condition")
 COMPARISON_FIELDS = GROUP_FIELDS[:3]
@@ -75,7 +76,8 @@ def _groups(rows, fields):
 
 def level_order(level):
     """Sort key of sweep levels: numbers by value, after the decision-time
-    modes ("zero" before "measured"), then any other text."""
+    modes (in ``DECISION_TIME_MODES``' order: "zero" before "measured"), then
+    any other text."""
     try:
         return (0, float(level), "")
     except (TypeError, ValueError):
@@ -87,7 +89,7 @@ def level_order(level):
 
 def condition_order(conditions) -> list[str]:
     """The paper's strategies first, then the others, then the oracle."""
-    known = list(PAPER_STRATEGIES + EXTRA_STRATEGIES) + [ORACLE_CONDITION]
+    known = list(PAPER_STRATEGIES + extra_strategies()) + [ORACLE_CONDITION]
     return sorted(conditions, key=lambda c: (known.index(c) if c in known
                                              else len(known), c))
 

@@ -11,11 +11,11 @@ the learnt files' paths), ``validation`` (``ValidateScenario``: ranges,
 places on the table, memory, learnt files) and ``loading``
 (``LoadScenario`` through Drake's ``yaml_load_typed``, and
 ``ScenarioToYaml``). This package exports what the rest of the project
-uses, and the names a scenario may give (strategies, decision-time modes).
+uses, and the decision-time modes a scenario may give (the strategies it
+may name are ``decision.strategies.strategy_names()``).
 """
 
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
-from gazedrake.decision.strategies import STRATEGY_NAMES
 from gazedrake.perception.observation_model import LearntSetting
 from gazedrake.scenario.loading import MAX_SCENARIO_BYTES, LoadScenario, ScenarioToYaml
 from gazedrake.scenario.schema import (
@@ -48,7 +48,7 @@ from gazedrake.scenario.validation import ValidateScenario, available_memory_mb,
 __all__ = [
     "CAMERA_FOV_Y_DEG", "DECISION_TIME_MODES", "DEFAULT_SCENARIO_FILE",
     "MAX_OBSERVATION_NOISE", "MAX_SCENARIO_BYTES", "MAX_TRIAL_SECONDS",
-    "PERCEPTION_MODES", "POLICY_NAMES", "REPOSITORY_ROOT", "STRATEGY_NAMES",
+    "PERCEPTION_MODES", "POLICY_NAMES", "REPOSITORY_ROOT",
     "ArbiterConfig", "ArmConfig", "GazeConfig", "LearntSetting",
     "LoadScenario", "PerceptionConfig", "PolicyConfig", "ReplayConfig",
     "RepositoryPath", "Scenario", "ScenarioError", "ScenarioToYaml",

@@ -214,12 +214,9 @@ class ArbiterConfig:
     """The gaze arbiter."""
 
     strategy: str = "reward"
-    """Gaze strategy by name: "reward" (the paper's, eqs. 4-8),
-    "reward_horizon" (its value over both arms' next two decisions,
-    without the winner's curse), "random"
-    and "round_robin" (its baselines), "uncertainty", "reward_uncertainty",
-    "full_information", "static" (always the table centre), or
-    "arm_targets" (scripted: each arm's target in turn)."""
+    """Gaze strategy by name: one of the registry's
+    (``decision.strategies.strategy_names()``; ``simulate.py --help`` lists
+    them with a line each), "reward" being the paper's (eqs. 4-8)."""
 
     decision_time: str = "measured"
     """What a decision costs on the simulator clock: "measured" (the

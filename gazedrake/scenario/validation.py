@@ -16,7 +16,7 @@ from pydrake.systems.sensors import CameraConfig
 
 from gazedrake.arm_model.goal_values import GOAL_CHOICES
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
-from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.perception.observation_model import read_learnt_setting
 from gazedrake.scenario.schema import (
     PERCEPTION_MODES,
@@ -246,7 +246,7 @@ def _check_decisions(scenario):
     _check_choice("arbiter.decision_time", scenario.arbiter.decision_time,
                   DECISION_TIME_MODES)
     _check_choice("arbiter.strategy", scenario.arbiter.strategy,
-                  STRATEGY_NAMES)
+                  strategy_names())
     _check_choice("perception.mode", scenario.perception.mode,
                   PERCEPTION_MODES)
     _check_choice("policy.name", scenario.policy.name, POLICY_NAMES)
@@ -304,9 +304,9 @@ def _check_files(scenario):
     """The learnt files the diagram will load exist, and the observation
     model was learnt for this scenario's sensor."""
     strategy, perception = scenario.arbiter.strategy, scenario.perception
-    needs_model = (perception.mode == "particle_filter"
-                   or strategy != "arm_targets")
-    needs_q = scenario.policy.name == "qmdp" or strategy != "arm_targets"
+    scripted = strategy_entry(strategy).scripted
+    needs_model = perception.mode == "particle_filter" or not scripted
+    needs_q = scenario.policy.name == "qmdp" or not scripted
     model_field = ("perception.projection_model_file"
                    if perception.detector == "projection"
                    else "perception.model_file")
