@@ -95,7 +95,7 @@ def test_each_fixation_and_entity_pair_is_in_the_cell_the_model_looks_up(model):
     fixations = np.column_stack([rng.uniform(0.2, 0.8, 40), rng.uniform(-0.5, 0.5, 40), rng.uniform(0, 0.05, 40)])
     positions = np.column_stack([rng.uniform(-0.2, 0.9, 300), rng.uniform(-0.8, 0.8, 300), np.full(300, OBJECT_Z)])
     expected = model.cell_index(np.repeat(fixations, 300, axis=0), np.tile(positions, (40, 1)))
-    np.testing.assert_array_equal(gv.pair_cells(model, fixations, positions), expected.reshape(40, 300))
+    np.testing.assert_array_equal(model.pair_cells(fixations, positions), expected.reshape(40, 300))
 
 
 def test_imagined_posterior_equals_bayes_rule():

@@ -50,7 +50,7 @@ def reference_imagined_beliefs(belief, fixations, observations, model):
     origin = belief.mean
     particles = belief.particles[keep]
     positions = np.column_stack([particles, np.full(len(particles), belief.height)])
-    table = gv._cell_precisions(model).take(reference_pair_cells(model, fixations, positions), axis=0)
+    table = model.cell_precisions.take(reference_pair_cells(model, fixations, positions), axis=0)
     predicted = particles[None] + table[..., :2] - origin
     lxx, lxy, lyy = np.moveaxis(table[..., 2:5], -1, 0)
     log_det = table[..., 5]
@@ -75,25 +75,6 @@ def reference_location_probability(imagined, success, kind):
     """Posterior-weighted ``SuccessModel.probability`` of each particle's offset from each mean."""
     offsets = imagined.particles[None, None] - imagined.means[..., None, :]
     return np.clip(np.einsum("cmp,cmp->cm", imagined.weights, success.probability(offsets, kind)), 0.0, 1.0)
-
-
-def test_each_pair_is_in_the_models_cell_also_behind_the_eye_on_the_gaze_line_and_at_the_fixation():
-    model = _skewed_model()
-    rng = np.random.default_rng(0)
-    fixations = _fixations(rng, 30)
-    positions = np.column_stack([rng.uniform(-0.2, 0.9, 400), rng.uniform(-0.8, 0.8, 400), np.full(400, 0.02)])
-    # Edge cases: an entity straight behind the eye (azimuth difference of pi), one on the gaze line,
-    # and one exactly at a fixation.
-    behind = np.array([[EYE[0] - 0.3, EYE[1], 0.02], [0.5, EYE[1], 0.02], fixations[0]])
-    positions = np.vstack([positions, behind])
-    np.testing.assert_array_equal(gv.pair_cells(model, fixations, positions),
-                                  reference_pair_cells(model, fixations, positions))
-
-
-def test_a_non_finite_fixation_is_refused():
-    model = _skewed_model()
-    with pytest.raises(ValueError):
-        gv.pair_cells(model, np.array([[np.nan, 0.0, 0.0]]), np.array([[0.4, 0.0, 0.02]]))
 
 
 @pytest.mark.parametrize("n_particles, n_fixations, n_observations, zero_weights, spread", [

@@ -198,6 +198,32 @@ def test_cell_index_and_gaussians_follow_geometry(fitted):
     np.testing.assert_array_equal(covs, model.covs[cells])
 
 
+def _pair_cells_by_cell_index(model, fixations, positions):
+    """The cells of every pair from ``cell_index`` on the repeated pairs."""
+    n_fixations, n_positions = len(fixations), len(positions)
+    cells = model.cell_index(np.repeat(fixations, n_positions, axis=0), np.tile(positions, (n_fixations, 1)))
+    return cells.reshape(n_fixations, n_positions)
+
+
+def test_each_pair_is_in_the_models_cell_also_behind_the_eye_on_the_gaze_line_and_at_the_fixation():
+    model = ObservationModel.synthetic(EYE)
+    rng = np.random.default_rng(0)
+    fixations = np.column_stack([rng.uniform(0.2, 0.7, 30), rng.uniform(-0.4, 0.4, 30), rng.uniform(0.0, 0.03, 30)])
+    positions = np.column_stack([rng.uniform(-0.2, 0.9, 400), rng.uniform(-0.8, 0.8, 400), np.full(400, 0.02)])
+    # Edge cases: an entity straight behind the eye (azimuth difference of pi), one on the gaze line,
+    # and one exactly at a fixation.
+    behind = np.array([[EYE[0] - 0.3, EYE[1], 0.02], [0.5, EYE[1], 0.02], fixations[0]])
+    positions = np.vstack([positions, behind])
+    np.testing.assert_array_equal(model.pair_cells(fixations, positions),
+                                  _pair_cells_by_cell_index(model, fixations, positions))
+
+
+def test_a_non_finite_fixation_has_no_pair_cell():
+    model = ObservationModel.synthetic(EYE)
+    with pytest.raises(ValueError):
+        model.pair_cells(np.array([[np.nan, 0.0, 0.0]]), np.array([[0.4, 0.0, 0.02]]))
+
+
 def test_sample_follows_cell_gaussian(fitted):
     model = fitted[0]
     rng = np.random.default_rng(5)

@@ -178,7 +178,7 @@ def imaginary_observations(
 def _particle_cells(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
     """Model cell (C, P) of every (fixation, particle at the belief's height)."""
     positions = np.column_stack([belief.particles, np.full(belief.particles.shape[0], belief.height)])
-    return pair_cells(model, fixations, positions)
+    return model.pair_cells(fixations, positions)
 
 
 def _sample_observations(belief: EntityBelief, cells: np.ndarray, model: ObservationModel, n_observations: int,
@@ -205,57 +205,6 @@ class ImaginedBeliefs(NamedTuple):
     particles: np.ndarray
     weights: np.ndarray
     means: np.ndarray
-
-
-@functools.lru_cache(maxsize=8)
-def _cell_precisions(model: ObservationModel) -> np.ndarray:
-    """Per cell of ``model``: error mean x, y, precision xx, xy, yy, log det(cov); (cells, 6)."""
-    cxx, cxy, cyy = model.covs[:, 0, 0], model.covs[:, 0, 1], model.covs[:, 1, 1]
-    det = cxx * cyy - cxy * cxy
-    table = np.column_stack([model.means, cyy / det, -cxy / det, cxx / det, np.log(det)])
-    table.setflags(write=False)
-    return table
-
-
-@functools.lru_cache(maxsize=8)
-def _packed_edges(model: ObservationModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The model's interior bin edges one feature after another, where each
-    feature's start, and the C-order stride of each feature's bin (the form
-    ``imagination_kernels.pair_cells`` takes)."""
-    interior = [edges[1:-1] for edges in model.bin_edges]
-    offsets = np.concatenate([[0], np.cumsum([e.size for e in interior])]).astype(np.intp)
-    strides = np.cumprod((model.shape[1:] + (1,))[::-1])[::-1].astype(np.intp)
-    return np.concatenate(interior).astype(float), offsets, strides
-
-
-def _directions(eye: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Azimuth, elevation and distance (N,) of ``points`` (N, 3) from ``eye``:
-    ``spherical_features``' theta_o, phi_o and r_o against a level gaze
-    straight ahead (theta_g = phi_g = 0), with the same operations, so the
-    same bits."""
-    ox, oy, oz = (np.atleast_2d(points) - eye).T
-    with np.errstate(over="ignore", invalid="ignore"):
-        horizontal = np.sqrt(ox * ox + oy * oy)
-        return np.arctan2(oy, ox), np.arctan2(oz, horizontal), np.sqrt(horizontal * horizontal + oz * oz)
-
-
-def pair_cells(model: ObservationModel, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """Model cell (C, P) of every (fixation (C, 3), entity position (P, 3)) pair.
-
-    Same cells as ``model.cell_index`` on the repeated pairs, computed from
-    C + P directions instead of C x P: the features separate, theta_o being
-    the wrapped difference of the entity's and the gaze's azimuths and phi_o
-    the difference of their elevations (``spherical_features``). Azimuth and
-    elevation come from ``spherical_features`` against a level gaze straight
-    ahead, whose theta_g = phi_g = 0 (``_directions``); the C x P binning is
-    one compiled loop.
-    """
-    gaze_theta, gaze_phi, _ = _directions(model.eye_position, fixations)
-    entity_theta, entity_phi, entity_r = _directions(model.eye_position, positions)
-    if not all(np.all(np.isfinite(a)) for a in (gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r)):
-        raise ValueError("features must be finite")
-    interior, offsets, strides = _packed_edges(model)
-    return kernels.pair_cells(gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r, interior, offsets, strides)
 
 
 def repeat_weights(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
@@ -301,7 +250,7 @@ def _posteriors(belief: EntityBelief, fixations: np.ndarray, observations: np.nd
     repeat = np.asarray(repeat_weights(belief, fixations, model), dtype=float)
     weights = np.empty(observations.shape[:2] + (particles.shape[0],))
     kernels.log_posteriors(np.ascontiguousarray(observations[..., 0]), np.ascontiguousarray(observations[..., 1]),
-                           cells, _cell_precisions(model), particles, repeat, np.log(belief.weights[keep]), weights)
+                           cells, model.cell_precisions, particles, repeat, np.log(belief.weights[keep]), weights)
     np.exp(weights, out=weights)
     means = np.empty(observations.shape)
     kernels.normalise_and_mean(weights, particles, means)

@@ -19,10 +19,13 @@ Frames: world x forward, y left, z up, metres, origin at the robot root.
 from __future__ import annotations
 
 import dataclasses as dc
+import functools
 import math
 from os import PathLike
 
 import numpy as np
+
+from gazedrake.perception import cell_kernels
 
 FORMAT_VERSION = 3
 """Version of the ``.npz`` layout written by ``ObservationModel.save``
@@ -144,6 +147,17 @@ def _feature_columns(eye_position, fixation_points, entity_positions) -> tuple[n
         phi_o = np.arctan2(oz, horizontal_o) - phi_g
         r_o = np.sqrt(horizontal_o * horizontal_o + oz * oz)
     return tuple(np.broadcast_arrays(theta_g, phi_g, theta_o, phi_o, r_o))
+
+
+def _directions(eye: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Azimuth, elevation and distance (N,) of ``points`` (N, 3) from ``eye``:
+    ``spherical_features``' theta_o, phi_o and r_o against a level gaze
+    straight ahead (theta_g = phi_g = 0), with the same operations, so the
+    same bits."""
+    ox, oy, oz = (np.atleast_2d(points) - eye).T
+    with np.errstate(over="ignore", invalid="ignore"):
+        horizontal = np.sqrt(ox * ox + oy * oy)
+        return np.arctan2(oy, ox), np.arctan2(oz, horizontal), np.sqrt(horizontal * horizontal + oz * oz)
 
 
 def spherical_features(
@@ -419,6 +433,44 @@ class ObservationModel:
         fixations = _check_finite("fixations", fixations)
         positions = _check_finite("positions (heights included)", positions)
         return _cells_of(self.bin_edges, _feature_columns(self.eye_position, fixations, positions))
+
+    def pair_cells(self, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """Flat cell index (C, P) of every (fixation (C, 3), entity position (P, 3)) pair.
+
+        Same cells as ``cell_index`` on the repeated pairs, computed from
+        C + P directions instead of C x P: the features separate, theta_o
+        being the wrapped difference of the entity's and the gaze's azimuths
+        and phi_o the difference of their elevations (``spherical_features``).
+        Azimuth and elevation come from ``spherical_features`` against a
+        level gaze straight ahead, whose theta_g = phi_g = 0
+        (``_directions``); the C x P binning is one compiled loop
+        (``cell_kernels.pair_cells``).
+        """
+        gaze_theta, gaze_phi, _ = _directions(self.eye_position, fixations)
+        entity_theta, entity_phi, entity_r = _directions(self.eye_position, positions)
+        if not all(np.all(np.isfinite(a)) for a in (gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r)):
+            raise ValueError("features must be finite")
+        interior, offsets, strides = self._packed_edges
+        return cell_kernels.pair_cells(gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r,
+                                       interior, offsets, strides)
+
+    @functools.cached_property
+    def _packed_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The interior bin edges one feature after another, where each
+        feature's start, and the C-order stride of each feature's bin (the
+        form ``cell_kernels.pair_cells`` takes)."""
+        interior = [edges[1:-1] for edges in self.bin_edges]
+        offsets = np.concatenate([[0], np.cumsum([e.size for e in interior])]).astype(np.intp)
+        strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1].astype(np.intp)
+        return np.concatenate(interior).astype(float), offsets, strides
+
+    @functools.cached_property
+    def cell_precisions(self) -> np.ndarray:
+        """Per cell: error mean x, y, precision xx, xy, yy, log det(cov); (cells, 6), read-only
+        (the form the imagined posteriors' kernel takes)."""
+        cxx, cxy, cyy = self.covs[:, 0, 0], self.covs[:, 0, 1], self.covs[:, 1, 1]
+        det = cxx * cyy - cxy * cxy
+        return _readonly(np.column_stack([self.means, cyy / det, -cxy / det, cxx / det, np.log(det)]))
 
     def shared_fraction(self, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """Shared (pose) fraction of the error variance for each query, (N,)."""
