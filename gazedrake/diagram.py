@@ -17,11 +17,9 @@ import dataclasses as dc
 import functools
 
 import numpy as np
-from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
-from pydrake.systems.sensors import ApplyCameraConfig
 from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
 from gazedrake.arm_model.outcomes import FOOTPRINT_HALF_SIZE
@@ -35,21 +33,20 @@ from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.strategies import ArmTargetsStrategy, ProblemSettings, ProblemStrategy
 from gazedrake.log_records import LOG_RECORDS
-from gazedrake.perception.detector import Detector, ProjectionDetector
+from gazedrake.perception.detector import DiagramSite, FixationReader
+from gazedrake.perception.detectors import detector_kind
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.oracle import OracleBeliefs
-from gazedrake.perception.projection import ArmOccluder
-from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camera_config
+from gazedrake.perception.triangulation import NoiseModel
 from gazedrake.perception.triangulator import Triangulator, plane_heights
 from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
 from gazedrake.replay import BeliefMarker, GazeMarker, SetSeatedOppositeView
 from gazedrake.robot.arm_ik import ArmInverseKinematics
-from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.scenario import RepositoryPath, Scenario
 from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
 from gazedrake.trial_log import EventLogSink, TrialLog
 from gazedrake.world import task
-from gazedrake.world.scene import PARKED_POSITION, AddScene, MakeHumanoidPlant, Scene, table_bounds
+from gazedrake.world.scene import AddScene, MakeHumanoidPlant, Scene, table_bounds
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 from gazedrake.world.world_system import World
 
@@ -64,7 +61,7 @@ class GazeStation:
     world: World
     arms: dict
     gaze: GazeController
-    detector: Detector
+    detector: FixationReader
     arbiter: GazeArbiter
 
     def log(self, root_context) -> TrialLog:
@@ -173,18 +170,6 @@ def _table_centre(scenario: Scenario, scene: Scene) -> np.ndarray:
     return np.array([*scenario.table.centre_xy, scene.object_height()])
 
 
-def _add_camera(builder, scenario: Scenario, scene: Scene):
-    """The right-eye RgbdSensor. Its LCM interface is the null URL, so no
-    image publisher is added and nothing leaves the diagram."""
-    ApplyCameraConfig(config=scenario.camera, builder=builder,
-                      plant=scene.plant, scene_graph=scene.scene_graph,
-                      lcm=_NULL_LCM)
-    return builder.GetSubsystemByName(f"rgbd_sensor_{scenario.camera.name}")
-
-
-_NULL_LCM = DrakeLcm("memq://null")
-
-
 def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):
     """Arm, head and object positions, in the plant's order, into the
     SceneGraph; the multiplexer takes each source port's size, and together
@@ -239,46 +224,11 @@ def _add_arms(builder, shared: _Shared, world):
     return arms
 
 
-def _add_projection_detector(builder, scenario, scene, world, arms):
-    """The paper's detection: true entities projected, no camera."""
-    camera = scenario.camera
-    size = np.array(CONTAINER_SIZE)
-    detector = builder.AddNamedSystem("detector", ProjectionDetector(
-        camera=(intrinsics_from_camera_config(camera), camera.width,
-                camera.height),
-        object_ids=[e.entity_id for e in scene.objects],
-        object_radius=OBJECT_RADIUS,
-        containers=[(e.entity_id, scene.container_positions[e.side]
-                     + [0.0, 0.0, size[2] / 2], size)
-                    for e in scene.containers.values()],
-        occluders=[ArmOccluder(side, LINK_RADIUS["arm"], PALM_SIZE,
-                               (-PALM_SIZE[0] / 4, 0.0, 0.0))
-                   for side in SIDES],
-        parked_position=PARKED_POSITION))
-    builder.Connect(world.GetOutputPort("object_positions"),
-                    detector.GetInputPort("object_positions"))
-    for side, arm in arms.items():
-        builder.Connect(arm.GetOutputPort("q"),
-                        detector.GetInputPort(f"{side}_arm_q"))
-    return detector
-
-
-def _add_rendered_detector(builder, scenario, scene):
-    camera = _add_camera(builder, scenario, scene)
-    detector = builder.AddNamedSystem("detector", Detector(
-        label_to_entity=scene.label_to_entity))
-    builder.Connect(camera.GetOutputPort("label_image"),
-                    detector.GetInputPort("label_image"))
-    return detector
-
-
 def _add_detector(builder, scenario, scene, world, arms, gaze):
-    """The detector the Scenario names, reading the gaze it serves."""
-    if scenario.perception.detector == "projection":
-        detector = _add_projection_detector(builder, scenario, scene, world,
-                                            arms)
-    else:
-        detector = _add_rendered_detector(builder, scenario, scene)
+    """The detector the Scenario names (``perception.detectors``), reading
+    the gaze it serves."""
+    kind = detector_kind(scenario.perception.detector)
+    detector = kind.add_to_diagram(DiagramSite(builder, scenario, scene, world, arms))
     builder.Connect(gaze.GetOutputPort("gaze_state"),
                     detector.GetInputPort("gaze_state"))
     builder.Connect(gaze.GetOutputPort("head_positions"),

@@ -28,11 +28,13 @@ from pydrake.systems.sensors import CameraConfig
 
 from gazedrake.command_line import EXIT_USAGE, OneLineParser, bounded, output_path, run_main
 from gazedrake.output_files import save_whole
+from gazedrake.perception.detectors import detector_names
 from gazedrake.perception.observation_learning import draw_figure, fit, metadata_text, summary, sweep
 from gazedrake.perception.triangulation import NoiseModel
 from gazedrake.scenario import (
     CAMERA_FOV_Y_DEG,
     MAX_OBSERVATION_NOISE,
+    PerceptionConfig,
     RepositoryPath,
     Scenario,
     ScenarioError,
@@ -76,9 +78,10 @@ def _parser() -> OneLineParser:
                         help="fewest data points to record (default 150000; "
                         f"{POINTS_RANGE[0]:,} to {POINTS_RANGE[1]:,})")
     parser.add_argument("--seed", type=bounded(int, 0, 2**63 - 1), default=0)
-    parser.add_argument("--detector", choices=("rendered", "projection"),
-                        default="rendered",
-                        help="how images are read (as perception.detector)")
+    parser.add_argument("--detector", choices=detector_names(),
+                        default=PerceptionConfig().detector,
+                        help="how images are read (as perception.detector; "
+                        "default the Scenario's, %(default)s)")
     parser.add_argument("--field-of-view", type=bounded(float, 1.0, 179.0),
                         metavar="DEG",
                         help="the camera's vertical field of view in "
@@ -129,7 +132,7 @@ def _main(argv) -> int:
     noise = NoiseModel(observation_noise=args.observation_noise)
     output = _output(parser, args, setting)
     data = sweep(scenario, args.points, args.seed, noise,
-                 workers=args.workers, detector=args.detector)
+                 workers=args.workers)
     settings = {"points": len(data.truths), "images": data.images,
                 "seed": args.seed, "detector": args.detector}
     model = fit(data, metadata_text(scenario, settings, noise), setting)

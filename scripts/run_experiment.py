@@ -106,6 +106,7 @@ from gazedrake.experiment.results_file import UnreadableResults
 from gazedrake.experiment.specs import DECISION_TIME_MODES
 from gazedrake.experiment.statistics import family_tests
 from gazedrake.output_files import FolderLock, FolderLocked, write_whole
+from gazedrake.perception.detectors import detector_names
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     MAX_TRIAL_SECONDS,
@@ -208,8 +209,9 @@ def _parser():
                         help="map: observation noise scales (default "
                         + " ".join(map(str, study_specs.DEFAULT_MAP_NOISES))
                         + ")")
-    parser.add_argument("--detector", choices=("projection", "rendered"),
-                        help="map: the detector (default projection)")
+    parser.add_argument("--detector", choices=detector_names(),
+                        help="map: the detector (default "
+                        f"{study_specs.MAP_DETECTOR})")
     parser.add_argument("--learn-models", action="store_true",
                         help="learn the observation models the study's "
                         "cells lack (each learnt at its cell's detector, "
@@ -318,6 +320,10 @@ def _map_fovs(args, base_yaml):
         LoadScenario(data=base_yaml).camera)))
 
 
+def _map_detector(args) -> str:
+    return args.detector or study_specs.MAP_DETECTOR
+
+
 def _map_noises(args):
     return tuple(args.noises or study_specs.DEFAULT_MAP_NOISES)
 
@@ -331,7 +337,7 @@ def _result_specs(study, args, base_yaml):
             trials=args.trials, base_seed=args.seed,
             duration=args.duration)
         return grid.map(_map_fovs(args, base_yaml), _map_noises(args),
-                        args.detector or "projection")
+                        _map_detector(args))
     grid = ex.ConditionGrid(
         sensitivities=tuple(args.sensitivities or ex.PAPER_SENSITIVITIES),
         trials=args.trials, base_seed=args.seed, duration=args.duration)
@@ -453,7 +459,7 @@ def _write_results(study, args, rows, output, trials):
                            f"({length})")
     elif study == "map":
         studies.write_map(rows, folder, f"Where reward-based gaze helps "
-                          f"({length}, {args.detector} detector)")
+                          f"({length}, {_map_detector(args)} detector)")
     elif study == "goals":
         studies.write_goals(rows, folder, f"Arms that choose among goals "
                             f"({length})")

@@ -27,7 +27,8 @@ import pstats
 
 from gazedrake import diagram, event_clock, trial
 from gazedrake.decision import arbiter
-from gazedrake.perception import detection, detector, visual_memory_system
+from gazedrake.perception import detection, projection_detector, rendered_detector, visual_memory_system
+from gazedrake.perception.detectors import detector_names
 from gazedrake.robot import arm_ik, gaze_geometry
 from gazedrake.scenario import Scenario
 
@@ -35,8 +36,8 @@ _FUNCTIONS = {
     "trial": trial.RunTrial,
     "clock": event_clock.EventClock.AdvanceTo,
     "build": diagram.MakeGazeStation,
-    "detector_rendered": detector.Detector._detect,
-    "detector_projection": detector.ProjectionDetector._detect,
+    "detector_rendered": rendered_detector.RenderedDetector._detect,
+    "detector_projection": projection_detector.ProjectionDetector._detect,
     "label_scan": detection.detect_entities,
     "decisions": arbiter.GazeArbiter._Update,
     "memory": visual_memory_system.VisualMemorySystem._Update,
@@ -90,7 +91,7 @@ def split(scenario: Scenario) -> dict:
 
 def run(seconds=300.0, seed=0) -> dict:
     figures = {}
-    for detector_mode in ("rendered", "projection"):
+    for detector_mode in detector_names():
         scenario = Scenario()
         scenario.random_seed = seed
         scenario.task.seconds_per_trial = seconds

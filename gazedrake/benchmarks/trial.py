@@ -13,7 +13,9 @@ import time
 from contextlib import contextmanager
 
 from gazedrake.control import gaze_controller
-from gazedrake.perception import detector as detector_module
+from gazedrake.perception import projection, rendered_detector
+from gazedrake.perception.detector import FixationReader
+from gazedrake.perception.detectors import detector_names
 from gazedrake.robot import arm_ik
 from gazedrake.scenario import Scenario
 from gazedrake.trial import RunTrial
@@ -56,13 +58,9 @@ def _profile(scenario) -> dict:
     """Wall time of one trial of ``scenario`` and its split."""
     totals = {"reading": 0.0, "reading_idle": 0.0, "detection": 0.0,
               "ik": 0.0, "head_solve": 0.0}
-    with _timed(detector_module.Detector, "_Update", totals, "reading",
-                _log_serial), \
-            _timed(detector_module.ProjectionDetector, "_Update", totals,
-                   "reading", _log_serial), \
-            _timed(detector_module, "detect_entities", totals, "detection"), \
-            _timed(detector_module.projection, "project_entities", totals,
-                   "detection"), \
+    with _timed(FixationReader, "_Update", totals, "reading", _log_serial), \
+            _timed(rendered_detector, "detect_entities", totals, "detection"), \
+            _timed(projection, "project_entities", totals, "detection"), \
             _timed(arm_ik.ArmInverseKinematics, "solve", totals, "ik"), \
             _timed(gaze_controller.gaze_geometry, "solve_head_angles",
                    totals, "head_solve"):
@@ -86,18 +84,24 @@ def _profile(scenario) -> dict:
     }
 
 
+def _paper_setups() -> list[tuple[str, dict]]:
+    """The paper's set-up with each registered detector: "paper" with the
+    scenario's own, "paper_<name>" with each other."""
+    default = Scenario().perception.detector
+    return [("paper" if name == default else f"paper_{name}", {"detector": name})
+            for name in detector_names()]
+
+
 def run(seconds=300.0, seed=0) -> dict:
-    """Figures for a ``seconds`` trial of three set-ups, all with zero
+    """Figures for a ``seconds`` trial of each set-up, all with zero
     decision time: the scripted one (ground-truth beliefs, the scripted
-    policy, gaze on each arm's target in turn), the paper's (camera,
-    particle filters, Q-MDP, reward-based gaze) with the rendered detector,
-    and the paper's with the projection detector."""
+    policy, gaze on each arm's target in turn) and the paper's (camera,
+    particle filters, Q-MDP, reward-based gaze) with each detector
+    (``_paper_setups``)."""
     figures = {}
-    for name, overrides in (
-            ("scripted", {"perception": "oracle", "policy": "scripted",
-                          "strategy": "arm_targets"}),
-            ("paper", {}),
-            ("paper_projection", {"detector": "projection"})):
+    scripted = ("scripted", {"perception": "oracle", "policy": "scripted",
+                             "strategy": "arm_targets"})
+    for name, overrides in [scripted, *_paper_setups()]:
         scenario = Scenario()
         scenario.random_seed = seed
         scenario.task.seconds_per_trial = seconds

@@ -12,6 +12,7 @@ import json
 from gazedrake import scenario as scenario_module
 from gazedrake.decision.gaze_strategies import STRATEGIES
 from gazedrake.decision.strategies import SCRIPTED_STRATEGIES, STRATEGY_NAMES
+from gazedrake.perception.detectors import detector_kind, detector_names
 
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
 EXTRA_STRATEGIES = tuple(s for s in STRATEGY_NAMES
@@ -24,6 +25,10 @@ DECISION_TIME_MODES = ("zero", "measured")
 DEFAULT_DECISION_TIMES = DECISION_TIME_MODES + ("0.25", "0.5", "1.0")
 """Decision-time levels: "zero", "measured", or seconds charged per
 decision ("fixed" mode) for every strategy alike."""
+
+MAP_DETECTOR = "projection"
+"""The map's detector unless told otherwise: the fast one, as the map's
+hundreds of cells need."""
 
 
 @dc.dataclass(frozen=True)
@@ -139,7 +144,7 @@ class ConditionGrid:
                 for level in levels for spec in grid.paper(oracle)
                 if run_level(spec.strategy, level, levels) == level]
 
-    def map(self, fovs, noises, detector: str = "projection"
+    def map(self, fovs, noises, detector: str = MAP_DETECTOR
             ) -> list[TrialSpec]:
         """Where reward-based gaze helps: every strategy at every (vertical
         field of view, observation noise, sensitivity) cell, with the
@@ -264,8 +269,7 @@ def parse_map_level(text: str) -> tuple[float, float]:
 
 def model_file_field(detector: str) -> str:
     """The perception field that holds the detector's model file."""
-    return "projection_model_file" if detector == "projection" \
-        else "model_file"
+    return detector_kind(detector).model_field
 
 
 def model_setting(detector: str, fov, noise):
@@ -289,12 +293,14 @@ def observation_model_path(detector: str, fov, noise) -> str | None:
 
 
 def matched_models(fov, noise) -> str:
-    """YAML fields (inside ``perception: {...}``) naming, for both
-    detectors, the model learnt at ``fov`` and ``noise``: a sweep then
-    matches whichever detector the base scenario uses."""
-    fields = [f"{model_file_field(d)}: "
-              f"{scenario_module.observation_model_path(model_setting(d, fov, noise))}"
-              for d in ("rendered", "projection")]
+    """YAML fields (inside ``perception: {...}``) naming, for every
+    detector, the model learnt at ``fov`` and ``noise``: a sweep then
+    matches whichever detector the base scenario uses. The fields come in
+    the order of their names, so the text (and with it the study's trial
+    keys) does not depend on the order of the registry."""
+    fields = sorted(f"{model_file_field(d)}: "
+                    f"{scenario_module.observation_model_path(model_setting(d, fov, noise))}"
+                    for d in detector_names())
     return ", ".join(fields)
 
 

@@ -1,25 +1,23 @@
-"""Detectors: what one fixation sees, once the gaze has settled.
+"""What every detector shares: the ``DetectionSet`` of one fixation, the
+``FixationReader`` system a detector subclasses, and the ``DetectorKind``
+by which a detector declares itself to the registry (``detectors``).
 
-``Detector`` reads the right camera's rendered label image;
-``ProjectionDetector`` projects the true entities (the paper's own
-detection, no rendering). Both give a ``DetectionSet``.
+A detector reads what one fixation sees, once the gaze has settled; each
+lives in a module of its own named ``<name>_detector.py``
+(``rendered_detector``, ``projection_detector``).
 """
 
 import dataclasses as dc
+from collections.abc import Callable
 
 import numpy as np
 from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageLabel16I
 
 from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
 from gazedrake.messages import GazeState
-from gazedrake.perception import projection
-from gazedrake.perception.detection import detect_entities
-from gazedrake.robot import gaze_geometry
-from gazedrake.task_model import SIDES
 
 
 @dc.dataclass(frozen=True)
@@ -39,8 +37,8 @@ class DetectionSet(Immutable):
     """Fixations whose image the detector has read, this one included."""
 
 
-class _FixationReader(LeafSystem):
-    """What both detectors share: once the gaze has settled on a fixation
+class FixationReader(LeafSystem):
+    """What every detector shares: once the gaze has settled on a fixation
     not yet read, ``_detect`` says what it sees; the result becomes the
     ``detections`` state and a ``fixation`` log record. A subclass
     declares its own inputs, then calls ``_DeclareFixationReading``.
@@ -96,94 +94,43 @@ class _FixationReader(LeafSystem):
             detections, last.images_read + 1))
 
 
-class Detector(_FixationReader):
-    """Once the gaze has settled on a new fixation, renders the label image
-    (the only time the camera renders) and records the entities in view.
+@dc.dataclass(frozen=True)
+class DiagramSite:
+    """What a detector is built from in the trial's diagram: the
+    ``DiagramBuilder``, the ``Scenario``, the ``Scene`` and the systems
+    whose outputs it may read (the ``World``, the arms by side)."""
 
-    .. pydrake_system::
-
-        name: Detector
-        input_ports:
-        - label_image
-        - gaze_state
-        - head_positions
-        output_ports:
-        - detections
-        - log_records
-        - next_update_time
-
-    ``log_records``: the latest ``fixation`` read
-    (``gazedrake.log_records``). ``next_update_time``: when the gaze on a
-    fixation not yet read settles.
-    """
-
-    def __init__(self, *, label_to_entity):
-        super().__init__()
-        self._labels = dict(label_to_entity)
-        self._image = self.DeclareAbstractInputPort(
-            "label_image", Value(ImageLabel16I()))
-        self._DeclareFixationReading()
-        self._DeclareOutputs()
-
-    def _detect(self, context, head) -> tuple:
-        labels = self._image.Eval(context).data[:, :, 0]
-        return detect_entities(labels, self._labels)
+    builder: object
+    scenario: object
+    scene: object
+    world: object
+    arms: dict
 
 
-class ProjectionDetector(_FixationReader):
-    """The paper's detection without rendering: once the gaze has settled
-    on a new fixation, projects the true entities into the camera at the
-    true head angles (``projection.project_entities``: blobs cut by the
-    border, pixels hidden by an arm removed).
+@dc.dataclass(frozen=True)
+class DetectorKind:
+    """One detector, declared once: everything else (the Scenario's choices
+    and checks, the diagram, observation learning, the studies, the
+    scripts' ``--detector``, the benchmarks) reads it from the registry."""
 
-    .. pydrake_system::
+    name: str
+    """The value of ``perception.detector`` that picks it."""
 
-        name: ProjectionDetector
-        input_ports:
-        - object_positions
-        - gaze_state
-        - head_positions
-        - right_arm_q
-        - left_arm_q
-        output_ports:
-        - detections
-        - log_records
-        - next_update_time
+    description: str
+    """One line: what it reads and how."""
 
-    ``object_positions`` is the World's (quaternion, xyz per pool slot;
-    slots at ``parked_position`` are out of the scene). ``log_records`` and
-    ``next_update_time`` as the ``Detector``'s.
-    """
+    model_field: str
+    """The ``perception`` field of the Scenario that names the observation
+    model file learnt with it (the model describes one detector's errors)."""
 
-    def __init__(self, *, camera, object_ids, object_radius, containers,
-                 occluders, parked_position):
-        """``camera``: (Intrinsics, width, height); ``containers``:
-        (entity id, box centre, box size); ``occluders``: one
-        ``projection.ArmOccluder`` per side, right then left."""
-        super().__init__()
-        self._camera = camera
-        self._object_ids = np.asarray(object_ids, int)
-        self._radius = object_radius
-        self._containers = tuple(containers)
-        self._occluders = tuple(occluders)
-        self._parked = np.asarray(parked_position, float)
-        pool = len(self._object_ids)
-        self._objects = self.DeclareVectorInputPort("object_positions",
-                                                    7 * pool)
-        self._DeclareFixationReading()
-        self._arms = [self.DeclareVectorInputPort(f"{side}_arm_q", 7)
-                      for side in SIDES]
-        self._DeclareOutputs()
+    add_to_diagram: Callable[[DiagramSite], FixationReader]
+    """Adds the detector to ``site.builder``, named "detector", connects the
+    inputs of its own and returns it; the diagram connects ``gaze_state``
+    and ``head_positions``."""
 
-    def _detect(self, context, head) -> tuple:
-        positions = self._objects.Eval(context).reshape(-1, 7)[:, 4:]
-        in_scene = np.any(positions != self._parked, axis=1)
-        intrinsics, width, height = self._camera
-        return projection.project_entities(
-            camera_pose_world=gaze_geometry.eye_pose_world(head),
-            intrinsics=intrinsics, width=width, height=height,
-            spheres=[(i, p, self._radius) for i, p in
-                     zip(self._object_ids[in_scene], positions[in_scene])],
-            boxes=self._containers,
-            occluders=[(arm, port.Eval(context)) for arm, port in
-                       zip(self._occluders, self._arms)])
+    read_sweep_image: Callable[..., tuple]
+    """The detections of one image of the observation-learning sweep, as
+    ``read_sweep_image(rig, q_head, object_ids, object_centres,
+    intrinsics)``: the ``RenderRig`` posed at head angles ``q_head`` with
+    the objects ``object_ids`` placed at ``object_centres`` (K, 3), seen
+    through the camera's ``intrinsics``."""

@@ -1,9 +1,11 @@
 """Learns the observation model of monocular triangulation (paper Sec. II-D-3).
 
 As the paper did on iCub_SIM, the sweep moves the gaze and the objects
-systematically in spherical coordinates about the eye (Fig. 4 A-B), renders
-the right eye's label image, detects and triangulates every object in it
-with the default noise, and records ``estimate - truth`` in the table plane.
+systematically in spherical coordinates about the eye (Fig. 4 A-B), reads
+each image with the scenario's detector (``DetectorKind.read_sweep_image``:
+the rendered one renders the right eye's label image), triangulates every
+object it sees with the default noise, and records ``estimate - truth`` in
+the table plane.
 The points are grouped into the ObservationModel's 405 cells (theta_g,
 phi_g, theta_o, phi_o, r_o) and each cell gets a bivariate Gaussian.
 
@@ -41,9 +43,8 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from gazedrake.output_files import save_whole
-from gazedrake.perception.detection import detect_entities
+from gazedrake.perception.detectors import detector_kind
 from gazedrake.perception.observation_model import FEATURE_NAMES, LearntSetting, ObservationModel, spherical_features
-from gazedrake.perception.projection import project_entities
 from gazedrake.perception.rig import RenderRig
 from gazedrake.perception.triangulation import NoiseModel, estimate_fixation, intrinsics_from_camera_config, pose_key
 from gazedrake.random_streams import stream_rng
@@ -210,13 +211,13 @@ class SweepRenderer:
     run is a random subset of the same sweep.
     """
 
-    def __init__(self, scenario, seed: int, noise: NoiseModel,
-                 detector: str = "rendered"):
-        """``detector``: "rendered" reads the label image, "projection"
-        projects the placed objects (``perception.projection``; the rig
-        then only provides the scene and never renders)."""
+    def __init__(self, scenario, seed: int, noise: NoiseModel):
+        """The images are read with the scenario's detector
+        (``perception.detector``, its ``read_sweep_image``: the rendered
+        one renders the label image, the projection one only takes the
+        scene from the rig)."""
         self.rig = RenderRig(scenario)
-        self.detector = detector
+        self.detector = detector_kind(scenario.perception.detector)
         self.seed, self.noise = seed, noise
         self.intrinsics = intrinsics_from_camera_config(scenario.camera)
         self.height = self.rig.scene.object_height()
@@ -242,7 +243,7 @@ class SweepRenderer:
                                rig.image_size, self.bounds, self.height,
                                rig.pool_size, layout_rng)
         ids = rig.set_objects(truths)
-        seen = [d for d in self._detect(q_head, ids, truths)
+        seen = [d for d in self.detector.read_sweep_image(rig, q_head, ids, truths, self.intrinsics)
                 if d.entity_id in self.heights]
         result = estimate_fixation(
             seen, q_head, intrinsics=self.intrinsics, heights=self.heights,
@@ -256,16 +257,6 @@ class SweepRenderer:
                 np.array([border[e] for e in result.entity_ids], bool),
                 result.pose_estimates[:, :2])
 
-    def _detect(self, q_head, ids, truths) -> tuple:
-        if self.detector == "rendered":
-            return detect_entities(self.rig.label_image(),
-                                   self.rig.scene.label_to_entity)
-        return project_entities(
-            camera_pose_world=eye_pose_world(q_head),
-            intrinsics=self.intrinsics, width=self.rig.image_size[0],
-            height=self.rig.image_size[1],
-            spheres=[(i, p, OBJECT_RADIUS) for i, p in zip(ids, truths)])
-
     def images(self, first: int, count: int) -> list:
         return [self.image(i) for i in range(first, first + count)]
 
@@ -274,9 +265,9 @@ _WORKER = {}
 """The worker process's SweepRenderer."""
 
 
-def _start_worker(scenario_class, scenario_yaml, seed, noise, detector):
+def _start_worker(scenario_class, scenario_yaml, seed, noise):
     scenario = yaml_load_typed(schema=scenario_class, data=scenario_yaml)
-    _WORKER["renderer"] = SweepRenderer(scenario, seed, noise, detector)
+    _WORKER["renderer"] = SweepRenderer(scenario, seed, noise)
 
 
 def _worker_images(first, count):
@@ -287,17 +278,17 @@ CHUNK = 25
 """Images per task handed to a worker process."""
 
 
-def _images_in_order(scenario, seed, noise, workers, detector):
+def _images_in_order(scenario, seed, noise, workers):
     """Every image's rows, in image order, made in ``workers``
     processes (or in this one)."""
     if workers == 1:
-        renderer = SweepRenderer(scenario, seed, noise, detector)
+        renderer = SweepRenderer(scenario, seed, noise)
         yield from (renderer.image(i) for i in itertools.count())
         return
     context = multiprocessing.get_context("spawn")
     with context.Pool(workers, _start_worker,
                       (type(scenario), yaml_dump_typed(scenario), seed,
-                       noise, detector)) as pool:
+                       noise)) as pool:
         pending = collections.deque()
         for first in itertools.count(0, CHUNK):
             pending.append(pool.apply_async(_worker_images, (first, CHUNK)))
@@ -306,12 +297,11 @@ def _images_in_order(scenario, seed, noise, workers, detector):
 
 
 def sweep(scenario, points: int, seed: int, noise: NoiseModel, *,
-          workers: int = 1, progress: bool = True,
-          detector: str = "rendered") -> SweepData:
+          workers: int = 1, progress: bool = True) -> SweepData:
     """Renders images in order until at least ``points`` objects have been
     detected; the result does not depend on ``workers``."""
     rows, count = [], 0
-    images = _images_in_order(scenario, seed, noise, workers, detector)
+    images = _images_in_order(scenario, seed, noise, workers)
     with tqdm(total=points, disable=not progress, unit="pt",
               mininterval=1.0) as bar:
         for image in images:

@@ -56,7 +56,8 @@ class LearntSetting:
     scale, so a model describes only a scenario with the same four."""
 
     detector: str
-    """"rendered" or "projection" (``perception.detector``)."""
+    """The detector's name (``perception.detector``, registered in
+    ``perception.detectors``)."""
 
     fov_y_deg: float
     """Vertical field of view (degrees, ``camera.focal.y``)."""

@@ -12,6 +12,7 @@ from pathlib import Path
 from pydrake.common.schema import Transform
 from pydrake.systems.sensors import CameraConfig
 
+from gazedrake.perception.detectors import detector_kind
 from gazedrake.perception.observation_model import LearntSetting
 from gazedrake.task_model import OPTION_MEAN_DURATIONS
 
@@ -299,10 +300,10 @@ class PerceptionConfig:
     paper's trial: unseen for longer is unseen for the whole trial."""
 
     detector: str = "rendered"
-    """How a fixation's image is read: "rendered" (the camera's label
-    image, blobs cut by the border and by the arms) or "projection" (the
-    paper's own: the true entity centres projected, with the same border
-    and arm cuts computed, no rendering; much faster)."""
+    """How a fixation's image is read: the name of a registered detector
+    (``perception.detectors``, where each says what it reads and which
+    field below names its observation model file). The default reads the
+    camera's rendered label image."""
 
     model_file: str = "models/observation_model_v2.npz"
     """The observation model learnt with the rendered detector, relative
@@ -311,10 +312,14 @@ class PerceptionConfig:
     projection_model_file: str = "models/observation_model_projection_v2.npz"
     """The observation model learnt with the projection detector."""
 
+    def observation_model_field(self) -> str:
+        """The field that names the model file learnt with this scenario's
+        detector (its ``DetectorKind.model_field``)."""
+        return detector_kind(self.detector).model_field
+
     def observation_model_file(self) -> str:
         """The model file learnt with this scenario's detector."""
-        return (self.projection_model_file if self.detector == "projection"
-                else self.model_file)
+        return getattr(self, self.observation_model_field())
 
 
 @dc.dataclass

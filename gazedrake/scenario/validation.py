@@ -17,6 +17,7 @@ from pydrake.systems.sensors import CameraConfig
 from gazedrake.arm_model.goal_values import GOAL_CHOICES
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.decision.strategies import STRATEGY_NAMES
+from gazedrake.perception.detectors import detector_names
 from gazedrake.perception.observation_model import read_learnt_setting
 from gazedrake.scenario.schema import (
     PERCEPTION_MODES,
@@ -258,7 +259,7 @@ def _check_decisions(scenario):
 
 def _check_perception(scenario):
     _check_choice("perception.detector", scenario.perception.detector,
-                  ("rendered", "projection"))
+                  detector_names())
     _check_positive("perception.n_particles",   # the memory check's
                     scenario.perception.n_particles)
 
@@ -307,9 +308,7 @@ def _check_files(scenario):
     needs_model = (perception.mode == "particle_filter"
                    or strategy != "arm_targets")
     needs_q = scenario.policy.name == "qmdp" or strategy != "arm_targets"
-    model_field = ("perception.projection_model_file"
-                   if perception.detector == "projection"
-                   else "perception.model_file")
+    model_field = f"perception.{perception.observation_model_field()}"
     for name, relative, needed in (
             (model_field, perception.observation_model_file(), needs_model),
             ("policy.q_file", scenario.policy.q_file, needs_q)):
