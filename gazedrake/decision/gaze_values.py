@@ -188,10 +188,7 @@ def _sample_observations(belief: EntityBelief, cells: np.ndarray, model: Observa
     picks = _draw_particles(belief.weights, (n_fixations, n_observations), rng)
     xy = belief.particles[picks.ravel()]
     rows = np.take_along_axis(cells, picks, axis=1).ravel()
-    mx, my, l11, l21, l22, _ = model._table.take(rows, axis=0).T
-    z0, z1 = rng.standard_normal((2, mx.size))
-    samples = np.column_stack([xy[:, 0] + mx + l11 * z0, xy[:, 1] + my + l21 * z0 + l22 * z1])
-    return samples.reshape(n_fixations, n_observations, 2)
+    return model.sample_in_cells(rows, xy, rng).reshape(n_fixations, n_observations, 2)
 
 
 class ImaginedBeliefs(NamedTuple):

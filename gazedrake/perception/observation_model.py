@@ -506,7 +506,13 @@ class ObservationModel:
     def sample(self, fixations: np.ndarray, positions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Imaginary observations (N, 2): position_xy plus an error drawn from each query's cell."""
         positions = np.atleast_2d(np.asarray(positions, dtype=float))
-        mx, my, l11, l21, l22, _ = self._table.take(self.cell_index(fixations, positions), axis=0).T
+        return self.sample_in_cells(self.cell_index(fixations, positions), positions, rng)
+
+    def sample_in_cells(self, cells: np.ndarray, positions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Imaginary observations (N, 2): the x, y of ``positions`` (N, >= 2)
+        plus an error drawn from each one's cell of ``cells`` (N,), looked
+        up before (``cell_index``, ``pair_cells``)."""
+        mx, my, l11, l21, l22, _ = self._table.take(cells, axis=0).T
         z0, z1 = rng.standard_normal((2, mx.size))
         return np.column_stack([positions[:, 0] + mx + l11 * z0, positions[:, 1] + my + l21 * z0 + l22 * z1])
 
