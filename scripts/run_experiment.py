@@ -103,6 +103,7 @@ from gazedrake.experiment import study_registry as registry
 from gazedrake.experiment import study_runs
 from gazedrake.experiment.results_file import UnreadableResults, read_rows
 from gazedrake.output_files import FolderLock, FolderLocked
+from gazedrake.perception.detectors import detector_names
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     MAX_TRIAL_SECONDS,
@@ -186,8 +187,9 @@ def _parser():
                         help="map: observation noise scales (default "
                         + " ".join(map(str, study_specs.DEFAULT_MAP_NOISES))
                         + ")")
-    parser.add_argument("--detector", choices=("projection", "rendered"),
-                        help="map: the detector (default projection)")
+    parser.add_argument("--detector", choices=detector_names(),
+                        help="map: the detector (default "
+                        f"{study_specs.MAP_DETECTOR})")
     parser.add_argument("--learn-models", action="store_true",
                         help="learn the observation models the study's "
                         "cells lack (each learnt at its cell's detector, "

@@ -12,6 +12,7 @@ import json
 from gazedrake import scenario as scenario_module
 from gazedrake.decision import decision_time
 from gazedrake.decision.strategies import fig5_strategies, strategy_entry, strategy_names
+from gazedrake.perception.detectors import detector_kind, detector_names
 
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
 PAPER_SENSITIVITIES = (0.01, 0.02)
@@ -21,6 +22,10 @@ DEFAULT_FOV_VALUES = (30.0, 40.0, 50.0, 60.0, 70.0)
 DEFAULT_DECISION_TIMES = (decision_time.ZERO, decision_time.MEASURED, "0.25", "0.5", "1.0")
 """Decision-time levels: "zero", "measured", or seconds charged per
 decision ("fixed" mode) for every strategy alike."""
+
+MAP_DETECTOR = "projection"
+"""The map's detector unless told otherwise: the fast one, as the map's
+hundreds of cells need."""
 
 
 def extra_strategies() -> tuple[str, ...]:
@@ -141,7 +146,7 @@ class ConditionGrid:
                 for level in levels for spec in grid.paper(oracle)
                 if run_level(spec.strategy, level, levels) == level]
 
-    def map(self, fovs, noises, detector: str = "projection"
+    def map(self, fovs, noises, detector: str = MAP_DETECTOR
             ) -> list[TrialSpec]:
         """Where reward-based gaze helps: every strategy at every (vertical
         field of view, observation noise, sensitivity) cell, with the
@@ -255,8 +260,7 @@ def parse_map_level(text: str) -> tuple[float, float]:
 
 def model_file_field(detector: str) -> str:
     """The perception field that holds the detector's model file."""
-    return "projection_model_file" if detector == "projection" \
-        else "model_file"
+    return detector_kind(detector).model_field
 
 
 def model_setting(detector: str, fov, noise):
@@ -280,12 +284,14 @@ def observation_model_path(detector: str, fov, noise) -> str | None:
 
 
 def matched_models(fov, noise) -> str:
-    """YAML fields (inside ``perception: {...}``) naming, for both
-    detectors, the model learnt at ``fov`` and ``noise``: a sweep then
-    matches whichever detector the base scenario uses."""
-    fields = [f"{model_file_field(d)}: "
-              f"{scenario_module.observation_model_path(model_setting(d, fov, noise))}"
-              for d in ("rendered", "projection")]
+    """YAML fields (inside ``perception: {...}``) naming, for every
+    detector, the model learnt at ``fov`` and ``noise``: a sweep then
+    matches whichever detector the base scenario uses. The fields come in
+    the order of their names, so the text (and with it the study's trial
+    keys) does not depend on the order of the registry."""
+    fields = sorted(f"{model_file_field(d)}: "
+                    f"{scenario_module.observation_model_path(model_setting(d, fov, noise))}"
+                    for d in detector_names())
     return ", ".join(fields)
 
 

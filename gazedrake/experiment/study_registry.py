@@ -175,7 +175,7 @@ def _map_specs(request: StudyRequest, base_fov) -> list[TrialSpec]:
     grid = request.grid(sensitivities=study_specs.DEFAULT_MAP_SENSITIVITIES)
     return grid.map(tuple(request.fovs or study_specs.map_fovs(base_fov())),
                     tuple(request.noises or study_specs.DEFAULT_MAP_NOISES),
-                    request.detector or "projection")
+                    request.detector or study_specs.MAP_DETECTOR)
 
 
 # --- the result files -----------------------------------------------------
@@ -193,7 +193,7 @@ def _fig5_results(rows, request, _output, trials) -> Path:
 def _map_results(rows, request, _output, trials) -> Path:
     folder = study("map").results_folder(request)
     studies.write_map(rows, folder, f"Where reward-based gaze helps ({_length(request, trials)}, "
-                      f"{request.detector or 'projection'} detector)")
+                      f"{request.detector or study_specs.MAP_DETECTOR} detector)")
     return folder
 
 
