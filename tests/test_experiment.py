@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from gazedrake.decision.strategies import strategy_names
 from gazedrake import experiment as ex
 from gazedrake.experiment import results_file, statistics
 from gazedrake.experiment.figures import paper_figure
@@ -216,8 +217,7 @@ def test_rows_of_a_file_without_the_check_column_are_read(tmp_path):
 # --- the Fig. 5 plot ---------------------------------------------------------
 
 def test_fig5_legend_fits_inside_the_figure_and_the_axes_width():
-    conditions = {name: [3, 4, 5] for name in
-                  ex.PAPER_STRATEGIES + ex.EXTRA_STRATEGIES}
+    conditions = {name: [3, 4, 5] for name in strategy_names()}
     rows = (_rows(conditions) + _rows(conditions, sensitivity=0.02)
             + _rows({ex.ORACLE_CONDITION: [6, 7, 8]}))
     fig = paper_figure(ex.condition_stats(rows),
