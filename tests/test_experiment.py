@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from gazedrake.decision.strategies import strategy_names
 from gazedrake import experiment as ex
+from gazedrake.decision.strategies import strategy_names
 from gazedrake.experiment import results_file, statistics
 from gazedrake.experiment.figures import paper_figure
 
