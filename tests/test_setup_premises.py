@@ -239,3 +239,41 @@ def test_the_old_rest_point_hid_new_objects():
     eye = eye_pose_world(q)[:3, 3]
     assert not seen or visible_fraction(seen[0].pixel_count, point, eye, intrinsics,
                                         OBJECT_RADIUS) < SCENARIO.perception.min_visible_fraction
+
+
+def _container_fraction_with_palm_at(offset_xy) -> float:
+    """The right container's visible fraction from a fixation on it, the
+    right palm at release height ``offset_xy`` (m) from the container's
+    centre."""
+    from gazedrake.perception.detection import detect_entities
+    from gazedrake.perception.rig import RenderRig
+    from gazedrake.perception.triangulation import intrinsics_from_camera_config
+    from gazedrake.perception.triangulator import container_visible_fraction
+    from gazedrake.robot.arm_ik import ArmInverseKinematics
+    from gazedrake.world.scene import MakeHumanoidPlant
+    rig = RenderRig(SCENARIO)
+    centre = np.array([*side_xy(SCENARIO.workspace.container_xy, "right"),
+                       SCENARIO.table.top_height + CONTAINER_SIZE[2] / 2])
+    solution = ArmInverseKinematics(plant=MakeHumanoidPlant(), side="right").solve(
+        [*(centre[:2] + offset_xy), SCENARIO.table.top_height + SCENARIO.arms.release_height])
+    assert solution.success
+    rig.set_arm("right", solution.q_arm)
+    q = solve_head_angles(centre)
+    rig.set_head(q)
+    rig.set_objects(np.zeros((0, 3)))
+    seen = [d for d in detect_entities(rig.label_image(), rig.scene.label_to_entity)
+            if d.entity_id == 0 and not d.touches_border]
+    return container_visible_fraction(seen[0].pixel_count, centre, eye_pose_world(q)[:3, 3],
+                                      intrinsics_from_camera_config(SCENARIO.camera)) if seen else 0.0
+
+
+def test_a_palm_over_its_container_hides_it_when_off_toward_the_eye():
+    """The hand-occlusion defect (README, "Known defects"): a palm at
+    release height over the container's centre leaves it seen (78% of the
+    box's pixels when measured), but one 4 cm toward the table's centre
+    line, between the eye and the container, where a container belief
+    off by that much sends it, hides more than the triangulator accepts,
+    so a look there tells the memory nothing (45% when measured)."""
+    minimum = SCENARIO.perception.min_visible_fraction
+    assert _container_fraction_with_palm_at([0.0, 0.0]) >= minimum + 0.2
+    assert _container_fraction_with_palm_at([0.0, 0.04]) < minimum
