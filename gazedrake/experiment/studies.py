@@ -26,6 +26,7 @@ from gazedrake.experiment.report import (
 )
 from gazedrake.experiment.results_file import CHECK_FIELD, COLUMNS
 from gazedrake.experiment.specs import charged_nothing, goal_level_parts, parse_map_level, run_level
+from gazedrake.experiment.stalls import markdown_stalls, stalls_by_condition
 from gazedrake.experiment.statistics import (
     COPIED_FROM,
     condition_order,
@@ -199,8 +200,9 @@ def markdown_map(cells) -> str:
              c["baseline"]))])
 
 
-def write_map(rows, folder: Path, title: str) -> Path | None:
-    """summary.md (cells table, then the per-condition tables),
+def write_map(rows, folder: Path, title: str, log_dir: Path | None = None) -> Path | None:
+    """summary.md (cells table, then the per-condition tables, then, with
+    the trial logs in ``log_dir``, the stalled arms per condition),
     map.png (a heatmap per noise level and baseline), results.csv."""
     folder.mkdir(parents=True, exist_ok=True)
     cells = map_cells(rows)
@@ -219,6 +221,9 @@ def write_map(rows, folder: Path, title: str) -> Path | None:
         parts += [f"![map]({figure.name})", ""]
     parts += [markdown_report(rows, title=f"{title}: every condition")
               .replace("# ", "## ", 1)]
+    stalled = stalls_by_condition(rows, log_dir) if log_dir is not None else {}
+    if stalled:
+        parts += ["", markdown_stalls(stalled)]
     write_whole(folder / "summary.md", "\n".join(parts) + "\n")
     write_trial_csv(rows, folder / "results.csv")
     return figure
@@ -315,6 +320,9 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
         looked = _bases_by_condition(reported, level, bases)
         if looked:
             parts += [hand_eye.markdown_look_bases(looked), ""]
+    stalled = stalls_by_condition(rows, log_dir)
+    if stalled:
+        parts += ["## Stalled arms", "", markdown_stalls(stalled), ""]
     write_whole(folder / "summary.md", "\n".join(parts) + "\n")
     with whole_file(folder / "reaches.csv", "w", newline="") as stream:
         writer = csv.DictWriter(stream, REACH_COLUMNS, extrasaction="ignore")

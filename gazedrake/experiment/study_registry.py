@@ -190,10 +190,11 @@ def _fig5_results(rows, request, _output, trials) -> Path:
     return folder
 
 
-def _map_results(rows, request, _output, trials) -> Path:
+def _map_results(rows, request, output, trials) -> Path:
     folder = study("map").results_folder(request)
     studies.write_map(rows, folder, f"Where reward-based gaze helps ({_length(request, trials)}, "
-                      f"{request.detector or study_specs.MAP_DETECTOR} detector)")
+                      f"{request.detector or study_specs.MAP_DETECTOR} detector)",
+                      log_dir=output / "logs" if output is not None else None)
     return folder
 
 

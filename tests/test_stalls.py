@@ -1,0 +1,36 @@
+"""The stalled-arm signatures read from trial logs (experiment/stalls.py)."""
+
+from gazedrake.experiment.stalls import IDLE_SECONDS, LOOP_LENGTH, arm_stalls, markdown_stalls
+
+
+def _start(time, arm, option):
+    return {"time": time, "event": "option_start", "arm": arm, "option": option}
+
+
+def test_a_trial_that_places_its_objects_has_no_stall():
+    events = [_start(0.0, "right", "moveToObject"), _start(2.0, "right", "graspObject"),
+              {"time": 4.0, "event": "grasp", "arm": "right", "success": True},
+              _start(4.0, "right", "moveToContainer"), _start(7.0, "right", "moveToContainer"),
+              _start(10.0, "right", "releaseObject"), {"time": 11.0, "event": "release", "arm": "right"},
+              _start(11.0, "right", "moveToTable")]
+    assert arm_stalls(events, duration=300.0) == {"longest_container_run": 2, "longest_held_idle": 3.0}
+
+
+def test_a_container_loop_and_an_arm_held_idle_are_found_on_either_arm():
+    loop = [_start(3.0 * k, "left", "moveToContainer") for k in range(LOOP_LENGTH + 1)]
+    held = [{"time": 5.0, "event": "grasp", "arm": "right", "success": True}, _start(5.0, "right", "moveToTable")]
+    stalls = arm_stalls(loop + held, duration=300.0)
+    assert stalls["longest_container_run"] == LOOP_LENGTH + 1
+    assert stalls["longest_held_idle"] == 295.0 >= IDLE_SECONDS
+
+
+def test_a_failed_grasp_holds_nothing():
+    events = [{"time": 5.0, "event": "grasp", "arm": "right", "success": False}, _start(5.0, "right", "moveToTable")]
+    assert arm_stalls(events, duration=300.0)["longest_held_idle"] == 0.0
+
+
+def test_the_table_counts_the_trials_of_each_condition():
+    table = markdown_stalls({"zero, reward, 1 cm": [
+        {"longest_container_run": 4, "longest_held_idle": 0.0},
+        {"longest_container_run": 1, "longest_held_idle": 70.0}]})
+    assert "| zero, reward, 1 cm | 2 | 1 | 4 | 1 | 70 |" in table
