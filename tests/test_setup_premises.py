@@ -277,3 +277,39 @@ def test_a_palm_over_its_container_hides_it_when_off_toward_the_eye():
     minimum = SCENARIO.perception.min_visible_fraction
     assert _container_fraction_with_palm_at([0.0, 0.0]) >= minimum + 0.2
     assert _container_fraction_with_palm_at([0.0, 0.04]) < minimum
+
+
+def test_a_palm_to_the_outside_of_its_container_leaves_it_seen():
+    """The release pose the hand-occlusion defect's fix would use: 2 cm to
+    the outside of the centre, the container stays seen (93-102% of the
+    box's pixels when measured over the palm 4 cm either way in x)."""
+    for dx in (-0.04, 0.0, 0.04):
+        assert _container_fraction_with_palm_at([dx, -0.02]) >= 0.9, dx
+
+
+@pytest.mark.xfail(strict=True, reason="known defect (README): at 46.3 degrees the search view at (0.26, 0.1) "
+                   "is judged to hold the left container whole, but its blob touches the image border")
+def test_a_view_judged_to_hold_a_container_shows_it_clear_of_the_border():
+    """At the map's fields of view, every search view the gaze judges to
+    hold a container's usual place whole (``GazeProblem.container_in_view``:
+    every corner of the box in the view's frustum, from the eye of that
+    fixation) renders the container with a blob clear of the image border,
+    as the triangulator needs."""
+    from gazedrake.diagram import container_places, search_points
+    from gazedrake.perception.detection import detect_entities
+    from gazedrake.perception.rig import RenderRig
+    from gazedrake.scenario import LoadScenario
+    corners = 0.5 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * CONTAINER_SIZE
+    cut = []
+    for fov in (23.2, 30.9, 38.6, 46.3):
+        scenario = LoadScenario(data=f"camera: {{focal: !FovDegrees {{y: {fov}}}}}", check_files=False)
+        rig = RenderRig(scenario)
+        for point in search_points(scenario, rig.scene):
+            q = solve_head_angles(point)
+            rig.set_head(q)
+            seen = {d.entity_id: d for d in detect_entities(rig.label_image(), rig.scene.label_to_entity)}
+            for entity_id, (side, place) in enumerate(container_places(scenario).items()):
+                judged = in_field_of_view(eye_pose_world(q)[:3, 3], point, place + corners, fov, ASPECT).all()
+                if judged and (entity_id not in seen or seen[entity_id].touches_border):
+                    cut.append((fov, tuple(np.round(point, 3)), side))
+    assert not cut, cut
