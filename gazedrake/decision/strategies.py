@@ -75,6 +75,9 @@ class StrategyEntry:
     """Whether the Fig. 5 study runs it."""
 
     scripted: bool = False
+    """Whether it reads the arbiter's inputs directly (then it needs
+    neither the observation model nor the Q-values) instead of solving a
+    ``GazeProblem``."""
 
     fixation_time_field: str = ""
     """The ``arbiter`` field of the least time a look of this strategy holds
