@@ -307,3 +307,71 @@ def test_a_resting_arm_and_its_spawn_region_are_left_out_of_the_gaze_problem():
     both = ProblemStrategy(name="sprague_ballard", settings=settings).problem(
         dataclasses.replace(inputs, arms={**arms, "left": ArmOutlook("left")}))
     assert [a.side for a in both.arms] == ["right", "left"] and set(both.spawn_regions) == {"right", "left"}
+
+
+def _move(time, arm, target, nearest):
+    return {"time": time, "event": "option_start", "arm": arm, "option": "moveToObject",
+            "target": target, "nearest_goal": nearest}
+
+
+def _start(time, arm, option):
+    return {"time": time, "event": "option_start", "arm": arm, "option": option}
+
+
+def test_goal_choices_count_changed_moves_and_the_grasps_after_them():
+    """Right: a changed move, then a grasp that holds; a second changed
+    move given up for another move (no grasp). Left: an unchanged move, a
+    grasp that fails. A move of the nearest-goals log (no nearest_goal)
+    is not counted."""
+    from gazedrake.experiment.goal_choices import trial_goal_choices
+    events = [_move(0.0, "right", 7, 5), _move(0.0, "left", 3, 3),
+              _start(2.0, "right", "graspObject"), _start(2.0, "left", "graspObject"),
+              {"time": 3.0, "event": "grasp", "arm": "left", "success": False},
+              {"time": 3.5, "event": "grasp", "arm": "right", "success": True},
+              _move(5.0, "right", 8, 6), _move(6.0, "right", 6, 6),
+              {"time": 7.0, "event": "option_start", "arm": "left", "option": "moveToObject", "target": 9}]
+    assert trial_goal_choices(events) == {"moves": 4, "changed": 2, "changed_grasps": 1, "changed_held": 1,
+                                          "same_grasps": 1, "same_held": 0}
+
+
+def test_goal_choices_read_a_value_goal_trial_log():
+    """The counter on the event log of a real value-goal trial: every move
+    counted, and no more grasps after moves, nor grasps held, than the
+    trial's (a grasp retried after a failed one follows no move)."""
+    from gazedrake.experiment.goal_choices import trial_goal_choices
+    scenario = deterministic_scenario(seconds_per_trial=40.0, working_arms=["right"])
+    scenario.perception.detector = "projection"
+    scenario.policy.goal_choice = "value"
+    result = RunTrial(scenario)
+    counts = trial_goal_choices(result.log.events)
+    moves = [o for o in result.log.of_kind("option_start") if o["option"] == "moveToObject"]
+    grasps = result.log.of_kind("grasp")
+    assert counts["moves"] == len(moves) > 0
+    assert counts["changed"] == sum(m["target"] != m["nearest_goal"] for m in moves)
+    assert 0 < counts["changed_grasps"] + counts["same_grasps"] <= len(grasps) + 1
+    assert counts["changed_held"] + counts["same_held"] <= sum(g["success"] for g in grasps)
+
+
+def test_the_goals_summary_counts_changed_goals_from_the_trial_logs(tmp_path):
+    """With the logs at hand the summary gains a line per value-goal
+    condition (nearest-goal conditions have no nearest_goal to compare)."""
+    import gzip
+
+    from gazedrake.experiment import specs, studies
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    rows = []
+    for level in ("nearest goals, both arms", "value goals, both arms"):
+        for k in range(2):
+            spec_id = f"{level[:5]}{k}"
+            events = [_move(0.0, "right", 7, 5 + 2 * k), _start(2.0, "right", "graspObject"),
+                      {"time": 3.0, "event": "grasp", "arm": "right", "success": True}]
+            (logs / f"{spec_id}.json.gz").write_bytes(gzip.compress(json.dumps({"events": events}).encode()))
+            rows.append({"condition": "reward", "strategy": "reward", "sensitivity": 0.01, "seed": k,
+                         "factor": specs.GOALS_FACTOR, "level": level, "status": "ok", "spec_id": spec_id,
+                         "objects_placed": 5 + k, "duration": 300.0})
+    studies.write_goals(rows, tmp_path / "results", "synthetic", log_dir=logs)
+    summary = (tmp_path / "results" / "summary.md").read_text()
+    assert "| value goals, both arms, reward, 1 cm | 1/2 (50%) | 1/1 (100%) | 1/1 (100%) |" in summary
+    changes = summary.split("How often value changes the goal")[1].split("Stalled arms")[0]
+    assert "| nearest goals" not in changes

@@ -8,7 +8,7 @@ an entity brings no sighting and the same look is chosen again.
 - **Held and idle**: an arm holding an object starts no option for
   ``IDLE_SECONDS`` or more (it waits for a container it never finds).
 
-Pure Python: no Drake.
+Reads the logs only; runs no trial.
 """
 
 from pathlib import Path

@@ -17,6 +17,7 @@ import numpy as np
 
 from gazedrake.experiment import hand_eye
 from gazedrake.experiment.figures import plot_map, plot_paper
+from gazedrake.experiment.goal_choices import goal_choices_by_condition, markdown_goal_choices
 from gazedrake.experiment.report import (
     _p_text,
     _table,
@@ -155,10 +156,11 @@ def markdown_goal_choice(rows) -> str:
         markdown_paired_tests(tests), ""])
 
 
-def write_goals(rows, folder: Path, title: str) -> list[Path]:
+def write_goals(rows, folder: Path, title: str, log_dir: Path | None = None) -> list[Path]:
     """summary.md (the strategies compared under each task of the goals
-    study, then value against nearest goals per strategy), one Fig.
-    5-style figure per task, results.csv."""
+    study, then value against nearest goals per strategy and, with the
+    trial logs in ``log_dir``, how often value changed the goal and the
+    stalled arms), one Fig. 5-style figure per task, results.csv."""
     folder.mkdir(parents=True, exist_ok=True)
     tests = family_tests(rows)
     figures = []
@@ -169,9 +171,16 @@ def write_goals(rows, folder: Path, title: str) -> list[Path]:
         figure = folder / ("objects_placed_" + "_".join(level.replace(",", "").split()) + ".png")
         plot_paper(stats, [t for t in tests if t["level"] == level], figure, f"{title}:\n{level}")
         figures.append(figure)
-    report = markdown_report(rows, title=title) + "\n" + markdown_goal_choice(rows)
-    report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
-    (folder / "summary.md").write_text(report + "\n")
+    parts = [markdown_report(rows, title=title), markdown_goal_choice(rows)]
+    changes = goal_choices_by_condition(rows, log_dir) if log_dir is not None else {}
+    if changes:
+        parts.append(markdown_goal_choices(changes) + "\n")
+    stalled = stalls_by_condition(rows, log_dir) if log_dir is not None else {}
+    if stalled:
+        parts.append(markdown_stalls(stalled) + "\n")
+    parts.append("\n".join(f"![{p.stem}]({p.name})" for p in figures))
+    report = "\n".join(parts)
+    write_whole(folder / "summary.md", report + "\n")
     write_trial_csv(rows, folder / "results.csv")
     return figures
 

@@ -198,9 +198,10 @@ def _map_results(rows, request, output, trials) -> Path:
     return folder
 
 
-def _goals_results(rows, request, _output, trials) -> Path:
+def _goals_results(rows, request, output, trials) -> Path:
     folder = study("goals").results_folder(request)
-    studies.write_goals(rows, folder, f"Arms that choose among goals ({_length(request, trials)})")
+    studies.write_goals(rows, folder, f"Arms that choose among goals ({_length(request, trials)})",
+                        log_dir=output / "logs" if output is not None else None)
     return folder
 
 
