@@ -37,11 +37,13 @@ from gazedrake.perception.detector import DiagramSite, FixationReader
 from gazedrake.perception.detectors import detector_kind
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.oracle import OracleBeliefs
-from gazedrake.perception.triangulation import NoiseModel
+from gazedrake.perception.projection import box_seen_whole
+from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camera_config
 from gazedrake.perception.triangulator import Triangulator, plane_heights
 from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
 from gazedrake.replay import BeliefMarker, GazeMarker, SetSeatedOppositeView
 from gazedrake.robot.arm_ik import ArmInverseKinematics
+from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.scenario import RepositoryPath, Scenario
 from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
 from gazedrake.trial_log import EventLogSink, TrialLog
@@ -149,7 +151,8 @@ def _arm_settings(scenario: Scenario, scene: Scene) -> ArmSettings:
             table_height=scene.table_height, hover_offset_right=tuple(arms.hover_offset),
             grasp_height=arms.grasp_height,
             release_height=arms.release_height,
-            rest_xy_right=tuple(scenario.workspace.rest_xy)),
+            rest_xy_right=tuple(scenario.workspace.rest_xy),
+            release_offset_right=tuple(arms.release_offset)),
         object_slots={e.entity_id: slot
                       for slot, e in enumerate(scene.objects)},
         container_xy={e.entity_id: scene.container_positions[e.side][:2]
@@ -158,12 +161,14 @@ def _arm_settings(scenario: Scenario, scene: Scene) -> ArmSettings:
 
 def success_model(scenario: Scenario) -> SuccessModel:
     """When the arm's grasps and releases succeed, as its policy and the
-    gaze strategies predict it: the sensitivity, the reach error and the
-    container's footprint."""
+    gaze strategies predict it: the sensitivity, the reach error, the
+    container's footprint and, for the right arm (``for_side`` mirrors it),
+    where a release aims from the container's estimate."""
     return SuccessModel(
         sensitivity=scenario.task.grasp_sensitivity,
         reach_error_std=scenario.arms.reach_error_std,
-        container_half_size=FOOTPRINT_HALF_SIZE)
+        container_half_size=FOOTPRINT_HALF_SIZE,
+        release_offset=tuple(float(v) for v in scenario.arms.release_offset))
 
 
 def _table_centre(scenario: Scenario, scene: Scene) -> np.ndarray:
@@ -294,6 +299,24 @@ def container_places(scenario) -> dict:
     return {side: np.array([*side_xy(scenario.workspace.container_xy, side), height]) for side in SIDES}
 
 
+def container_views(scenario, points) -> dict:
+    """Side -> (S,): whether the view from each search point holds the
+    usual place of that side's container whole, nothing in front of it:
+    its box, projected from that fixation's own eye pose (the head angles
+    solved for the point) and rasterised as the projection detector does,
+    is seen clear of the image border (``projection.box_seen_whole``). A
+    search for a container never seen counts these views only; a test of
+    the box's corners against the frustum from the current eye passed one
+    whose blob the border cuts (README, "Known defects")."""
+    camera = scenario.camera
+    intrinsics = intrinsics_from_camera_config(camera)
+    poses = [eye_pose_world(solve_head_angles(point)) for point in points]
+    return {side: np.array([box_seen_whole(camera_pose_world=pose, intrinsics=intrinsics, width=camera.width,
+                                           height=camera.height, centre=place, size=CONTAINER_SIZE)
+                            for pose in poses])
+            for side, place in container_places(scenario).items()}
+
+
 def spawn_regions(scenario, scene) -> dict:
     """Side -> the centres (K, 3) of the equal cells that tile its spawn
     region (``task_model.spawn_cells``): where the robot expects new objects."""
@@ -319,8 +342,7 @@ def _strategy(shared: _Shared):
         search_points=shared.search_points,
         spawn_regions=spawn_regions(scenario, scene),
         fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
-        object_radius=OBJECT_RADIUS, container_places=container_places(scenario),
-        container_size=tuple(CONTAINER_SIZE),
+        object_radius=OBJECT_RADIUS, container_views=container_views(scenario, shared.search_points),
         n_observations=scenario.arbiter.n_imaginary_observations,
         fixation_cycle_time=scenario.gaze.neck_time,
         diffusion_std=scenario.perception.diffusion_std,

@@ -43,10 +43,10 @@ def workspace_goals(scenario: Scenario, side: str) -> list[tuple[str, np.ndarray
                        np.array([*xy, object_z]) + hover),
                       (f"{SPAWN_FIELDS} with arms.grasp_height",
                        np.array([*xy, object_z + arms.grasp_height]))]
-    cx, cy = workspace.container_xy
+    cx, cy = np.add(workspace.container_xy, arms.release_offset)
     for dx in (-0.02, 0.0, 0.02):
         for dy in (-0.02, 0.0, 0.02):
-            goals.append(("workspace.container_xy with arms.release_height",
+            goals.append(("workspace.container_xy with arms.release_offset and arms.release_height",
                           np.array([*side_xy([cx + dx, cy + dy], side),
                                     release_z])))
     goals.append(("workspace.rest_xy with arms.release_height",

@@ -85,7 +85,7 @@ def test_the_gaze_problem_reads_the_staleness_as_objects(q, model):
     inputs = _decide_once(130.0, 1)
     strategy = ProblemStrategy(name="reward", settings=ProblemSettings(
         seed=0, arm=ArmModel(q=q, discount=0.9, success=SuccessModel(0.01)), model=model, search_points=SEARCH_POINTS,
-        spawn_regions=SPAWN_CELLS, container_places={}, container_size=(0.1, 0.1, 0.03),
+        spawn_regions=SPAWN_CELLS, container_views={},
         fov_y_deg=50.0, aspect=320 / 240, object_radius=0.02,
         n_observations=5, fixation_cycle_time=0.75))
     problem = strategy.problem(inputs)

@@ -40,6 +40,7 @@ BAD_INPUTS = [
     (_set("workspace: {min_object_spacing: 5.0}"),
      "workspace.min_object_spacing"),
     (_set("arms: {hover_offset: [0.0, -0.05]}"), "arms.hover_offset"),
+    (_set("arms: {release_offset: [0.0, -0.02, 0.0]}"), "arms.release_offset"),
     # task and timing
     (_set("task: {spawn_period: 1.0e-9}"), "task.spawn_period"),
     (_set("perception: {min_visible_fraction: 5}"),

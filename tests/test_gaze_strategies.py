@@ -62,13 +62,15 @@ def _cell_staleness(staleness):
             else np.asarray(staleness[side], dtype=float) for side, cells in REGIONS.items()}
 
 
-def _problem(q, model, arms, beliefs, staleness=None, search=SEARCH, seed=0, **kwargs):
+def _problem(q, model, arms, beliefs, staleness=None, search=SEARCH, seed=0, container_views=None, **kwargs):
     """A decision at EYE; ``staleness`` maps a side to the objects unseen in each of its cells
     (a number: in every cell). From EYE the table-centre point sees 12 of the 16 right cells
-    and 13 of the left ones, the side points all of their side and none of the other."""
+    and 13 of the left ones, the side points all of their side and none of the other.
+    ``container_views``: side -> the search views that hold its container (default: none)."""
+    views = {side: np.zeros(len(search), bool) for side in REGIONS}
+    views.update({side: np.isin(np.arange(len(search)), held) for side, held in (container_views or {}).items()})
     return GazeProblem(time=10.0, arms=tuple(arms), beliefs=tuple(beliefs), search_points=search,
-                       spawn_staleness=_cell_staleness(staleness), spawn_regions=REGIONS,
-                       container_places=CONTAINER_PLACES, container_size=(0.1, 0.1, 0.03),
+                       spawn_staleness=_cell_staleness(staleness), spawn_regions=REGIONS, container_views=views,
                        eye_position=EYE, q=q, model=model, rng=np.random.default_rng(seed), **kwargs)
 
 
@@ -167,37 +169,37 @@ def test_an_arm_that_needs_search_looks_at_its_side(q, model):
 
 
 def test_an_arm_holding_an_object_looks_for_its_unseen_container_at_its_usual_place(q, model):
-    """No container in memory and an object in the hand: the search value goes to the views
-    that hold the container's usual place whole, whatever the spawn cells' staleness."""
+    """No container in memory and an object in the hand: the search value goes to the view
+    that holds the container's usual place whole, whatever the spawn cells' staleness."""
     carrying = ArmState(ArmPosition.ON_TABLE, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
     arms = [ArmOutlook("right", carrying, needs_search=True)]
     search = np.vstack([SEARCH, CONTAINER_PLACES["right"]])
-    problem = _problem(q, model, arms, [], search=search, staleness={"right": 5.0, "left": 5.0})
-    holds = problem.container_in_view["right"]
-    assert holds[3] and not holds[2]
+    problem = _problem(q, model, arms, [], search=search, staleness={"right": 5.0, "left": 5.0},
+                       container_views={"right": [3]})
     choice = RewardStrategy().decide(problem)
-    assert choice.values["fallback"] == 0.0 and holds[choice.search_index]
+    assert choice.values["fallback"] == 0.0 and choice.search_index == 3
     assert choice.values["right_gain"] > 0.0
 
 
-def test_a_narrow_view_holds_the_near_container_whole_when_its_corners_are_in_view(q, model):
-    """At 23.2 degrees, from the right eye fixating the table centre, the view of the right
-    container's usual place holds its 10 x 10 x 3 cm box whole (every corner in view), though
-    not the sphere around the box; the container search must count such a view, or an arm
-    holding an object waits for ever."""
-    from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
+@pytest.mark.parametrize("fov", [23.2, 30.9, 38.6, 46.3])
+def test_each_container_is_held_whole_by_the_view_of_its_usual_place_only(fov):
+    """At the map's fields of view, from each search point's own eye pose, the view of a
+    container's usual place holds its box whole (the narrowest with about a pixel to spare),
+    and no other search view does: at 46.3 degrees the frustum test from the current eye
+    passed the left spawn region's view, whose image cuts the container at the border."""
+    from types import SimpleNamespace
 
-    eye = eye_pose_world(solve_head_angles(np.array([0.27, 0.0, 0.02])))[:3, 3]
-    place = np.array([0.24, -0.24, CONTAINER_Z])
-    carrying = ArmState(ArmPosition.ON_TABLE, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
-    problem = GazeProblem(
-        time=10.0, arms=(ArmOutlook("right", carrying, needs_search=True),), beliefs=(), search_points=place[None],
-        spawn_staleness=_cell_staleness({}), spawn_regions=REGIONS, container_places={"right": place},
-        container_size=(0.1, 0.1, 0.03), eye_position=eye, q=q, model=model, rng=np.random.default_rng(0),
-        fov_y_deg=23.2)
-    assert problem.container_in_view["right"][0]
-    sphere = np.linalg.norm([0.1, 0.1, 0.03]) / 2
-    assert not in_field_of_view(eye, place, place[None], 23.2, 4 / 3, sphere)[0]
+    from gazedrake.diagram import container_places, container_views, search_points
+    from gazedrake.scenario import LoadScenario
+    from gazedrake.world.scene_models import OBJECT_RADIUS
+    scenario = LoadScenario(data=f"camera: {{focal: !FovDegrees {{y: {fov}}}}}", check_files=False)
+    scene = SimpleNamespace(object_height=lambda: scenario.table.top_height + OBJECT_RADIUS)
+    points = search_points(scenario, scene)
+    views = container_views(scenario, points)
+    own = {side: int(np.argmin(np.linalg.norm(points[:, :2] - place[:2], axis=1)))
+           for side, place in container_places(scenario).items()}
+    for side, held in views.items():
+        assert np.flatnonzero(held).tolist() == [own[side]], side
 
 
 def test_the_baselines_look_where_an_arm_holding_an_object_would_find_its_container(q, model):
@@ -205,10 +207,11 @@ def test_the_baselines_look_where_an_arm_holding_an_object_would_find_its_contai
     include the views of the container's usual place, not the spawn region's."""
     carrying = ArmState(ArmPosition.ON_TABLE, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
     search = np.vstack([SEARCH, CONTAINER_PLACES["right"]])
-    problem = _problem(q, model, [ArmOutlook("right", carrying, needs_search=True)], [], search=search)
+    problem = _problem(q, model, [ArmOutlook("right", carrying, needs_search=True)], [], search=search,
+                       container_views={"right": [3]})
     searched = memory_candidates(problem)
     assert 3 in searched
-    assert set(searched) == set(np.flatnonzero(problem.container_in_view["right"]))
+    assert set(searched) == set(np.flatnonzero(problem.container_views["right"]))
 
 
 # --- baselines ---------------------------------------------------------------------------

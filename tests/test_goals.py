@@ -164,8 +164,7 @@ def _sb_problem(beliefs, arms):
     return GazeProblem(time=5.0, arms=tuple(arms), beliefs=tuple(beliefs),
                        search_points=np.array([[0.27, 0.0, 0.02]]),
                        spawn_staleness={side: np.zeros(16) for side in regions}, spawn_regions=regions,
-                       container_places={"right": np.array([0.24, -0.24, 0.015]),
-                                         "left": np.array([0.24, 0.24, 0.015])},
+                       container_views={"right": np.zeros(1, bool), "left": np.zeros(1, bool)},
                        eye_position=np.array([0.06, -0.03, 0.34]), q=Q, model=None,
                        rng=np.random.default_rng(0), success=SUCCESS)
 
@@ -211,12 +210,17 @@ DEFAULT_TRIAL_DIGEST = (293, "06fd0ff8a9ed7336a7687dcdfadb6e272376752c40deea839f
 """Events and sha256 of the events of the default 30 s trial (projection
 detector, zero decision time, seed 0) at d40fe24, before goals could be
 chosen: the default (nearest goals, both arms, the paper's strategies)
-must keep them bit for bit."""
+must keep them bit for bit. The release then aimed at the container's
+estimate, so the trial runs with ``arms.release_offset`` zero; that it
+still matches shows too that the container views computed from each
+fixation's own eye (``diagram.container_views``) left the default
+trial as it was."""
 
 
 def test_the_default_task_keeps_its_trial_log():
     scenario = deterministic_scenario(seconds_per_trial=30.0)
     scenario.perception.detector = "projection"
+    scenario.arms.release_offset = [0.0, 0.0]
     events = RunTrial(scenario).log.events
     digest = hashlib.sha256(json.dumps(events, sort_keys=True).encode()).hexdigest()
     assert (len(events), digest) == DEFAULT_TRIAL_DIGEST
@@ -292,11 +296,11 @@ def test_a_resting_arm_and_its_spawn_region_are_left_out_of_the_gaze_problem():
     from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy
     from gazedrake.messages import GazeState
     regions = {"right": np.zeros((16, 3)), "left": np.ones((16, 3))}
-    places = {"right": np.array([0.24, -0.24, 0.015]), "left": np.array([0.24, 0.24, 0.015])}
+    views = {"right": np.zeros(1, bool), "left": np.zeros(1, bool)}
     settings = ProblemSettings(seed=0, arm=ArmModel(q=Q, discount=GAMMA, success=SUCCESS), model=None,
                                search_points=np.zeros((1, 3)), spawn_regions=regions, fov_y_deg=38.6,
-                               aspect=4 / 3, object_radius=0.02, container_places=places,
-                               container_size=(0.1, 0.1, 0.03), n_observations=20, fixation_cycle_time=0.75)
+                               aspect=4 / 3, object_radius=0.02, container_views=views, n_observations=20,
+                               fixation_cycle_time=0.75)
     arms = {"right": ArmOutlook("right"), "left": ArmOutlook("left", working=False)}
     inputs = DecisionInputs(time=1.0, decision_count=0, beliefs=BeliefSet(), arms=arms, gaze=GazeState(),
                             eye_position=np.zeros(3),

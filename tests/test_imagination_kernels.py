@@ -101,10 +101,11 @@ def test_imagined_beliefs_are_the_posterior_of_each_imaginary_observation(n_part
 
 @pytest.mark.parametrize("kind", ["object", "container"])
 @pytest.mark.parametrize("reach_error_std", [0.0, 0.003, 0.02])
-def test_location_probability_matches_the_success_model(kind, reach_error_std):
+@pytest.mark.parametrize("release_offset", [(0.0, 0.0), (0.0, -0.02)])
+def test_location_probability_matches_the_success_model(kind, reach_error_std, release_offset):
     model = _skewed_model()
     rng = np.random.default_rng(7)
-    success = SuccessModel(0.01, reach_error_std, container_half_size=0.05)
+    success = SuccessModel(0.01, reach_error_std, container_half_size=0.05, release_offset=release_offset)
     for spread in (0.002, 0.015, 0.06):  # inside the palm or footprint, across it, far beyond it
         belief = _belief(rng, 400, kind=kind, spread=spread)
         fixations = _fixations(rng, 5)

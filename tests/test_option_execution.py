@@ -55,3 +55,18 @@ def test_goals_sit_above_the_target():
     release = execution.palm_goal(Option.RELEASE_OBJECT, None, palm,
                                   "left", geometry)
     np.testing.assert_allclose(release, palm)
+
+
+def test_a_release_aims_to_the_outside_of_the_container_estimate_on_either_side():
+    """moveToContainer leaves the palm at release height ``release_offset``
+    from the container's estimate, mirrored in y for the left arm: to the
+    outside on both sides, where the hand leaves the container in view."""
+    geometry = execution.OptionGeometry(
+        table_height=0.0, hover_offset_right=(0.0, -0.05, 0.06), grasp_height=0.03,
+        release_height=0.08, rest_xy_right=(0.22, -0.10), release_offset_right=(0.0, -0.02))
+    container = np.array([0.24, -0.24, 0.015])
+    palm = np.array([0.2, -0.2, 0.1])
+    right = execution.palm_goal(Option.MOVE_TO_CONTAINER, container, palm, "right", geometry)
+    np.testing.assert_allclose(right, [0.24, -0.26, 0.08])
+    left = execution.palm_goal(Option.MOVE_TO_CONTAINER, container * [1, -1, 1], palm, "left", geometry)
+    np.testing.assert_allclose(left, [0.24, 0.26, 0.08])

@@ -172,3 +172,22 @@ def test_grasp_probability_is_its_table_interpolated_linearly_bit_for_bit(sensit
                               np.nextafter(grid, -1.0), [0.0, 5.0, -1.0]])
     expected = np.interp(squared, grid, probability, right=0.0)
     np.testing.assert_array_equal(model.grasp_probability(squared).view(np.int64), expected.view(np.int64))
+
+
+def test_a_release_offset_moves_where_the_release_lands_and_mirrors_for_the_left_arm():
+    """The right arm releases 2 cm to the -y side of its container estimate:
+    a container 4 cm to +y of the estimate is missed (the palm 6 cm off its
+    centre, past the 5 cm half-footprint) and one 6 cm to -y is hit (4 cm
+    off); the left arm's model mirrors both, and no offset is the rule."""
+    from gazedrake.arm_model.qmdp import SuccessModel
+    right = SuccessModel(0.01, container_half_size=0.05, release_offset=(0.0, -0.02))
+    offsets = np.array([[0.0, 0.04], [0.0, -0.06], [0.0, 0.0]])
+    np.testing.assert_array_equal(right.probability(offsets, "container"), [0.0, 1.0, 1.0])
+    left = right.for_side("left")
+    assert left.release_offset == (0.0, 0.02) and right.for_side("right") is right
+    np.testing.assert_array_equal(left.probability(offsets * [1, -1], "container"), [0.0, 1.0, 1.0])
+    np.testing.assert_array_equal(SuccessModel(0.01, container_half_size=0.05).probability(offsets, "container"),
+                                  [1.0, 0.0, 1.0])
+    blurred = SuccessModel(0.01, 0.003, container_half_size=0.05, release_offset=(0.0, -0.02))
+    assert blurred.probability(np.array([[0.0, 0.02]]), "container")[0] > 0.99
+    assert blurred.probability(np.array([[0.0, 0.035]]), "container")[0] < 0.1

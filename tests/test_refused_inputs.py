@@ -60,7 +60,8 @@ SCENARIO_REFUSED = [
     ("arms: {hover_offset: [0.0, -0.1, 0.14]}", "workspace.spawn_x/spawn_y with arms.hover_offset"),
     ("arms: {hover_offset: [0.0, -0.05, 0.02]}", "arms.hover_offset is 0.02 m up, below arms.grasp_height"),
     ("arms: {release_height: 3}", "arms.release_height must be in [0.04, 0.3] m"),
-    ("arms: {release_height: 0.3}", "workspace.container_xy with arms.release_height"),
+    ("arms: {release_offset: [0.0, -0.05]}", "arms.release_offset must be in [-0.03, 0.03] m"),
+    ("arms: {release_height: 0.3}", "workspace.container_xy with arms.release_offset and arms.release_height"),
     ("arms: {reach_error_std: 1}", "arms.reach_error_std must be in [0, 0.01] m"),
     ("table: {top_height: 0.03}", "workspace.rest_xy with arms.release_height"),
     # physical ranges

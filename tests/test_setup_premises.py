@@ -22,7 +22,7 @@ from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.robot.gaze_geometry import eye_pose_world, pointing_error, solve_head_angles
 from gazedrake.scenario import RepositoryPath, Scenario
-from gazedrake.task_model import SIDES, side_xy
+from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy
 from gazedrake.world.scene import table_bounds
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 
@@ -287,29 +287,28 @@ def test_a_palm_to_the_outside_of_its_container_leaves_it_seen():
         assert _container_fraction_with_palm_at([dx, -0.02]) >= 0.9, dx
 
 
-@pytest.mark.xfail(strict=True, reason="known defect (README): at 46.3 degrees the search view at (0.26, 0.1) "
-                   "is judged to hold the left container whole, but its blob touches the image border")
 def test_a_view_judged_to_hold_a_container_shows_it_clear_of_the_border():
     """At the map's fields of view, every search view the gaze judges to
-    hold a container's usual place whole (``GazeProblem.container_in_view``:
-    every corner of the box in the view's frustum, from the eye of that
-    fixation) renders the container with a blob clear of the image border,
-    as the triangulator needs."""
-    from gazedrake.diagram import container_places, search_points
+    hold a container's usual place whole (``diagram.container_views``)
+    renders the container with a blob clear of the image border, as the
+    triangulator needs. (The earlier test, every corner of the box in the
+    frustum from the current eye, failed this at 46.3 degrees.)"""
+    from gazedrake.diagram import container_views, search_points
     from gazedrake.perception.detection import detect_entities
     from gazedrake.perception.rig import RenderRig
     from gazedrake.scenario import LoadScenario
-    corners = 0.5 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * CONTAINER_SIZE
-    cut = []
+    cut, judged = [], 0
     for fov in (23.2, 30.9, 38.6, 46.3):
         scenario = LoadScenario(data=f"camera: {{focal: !FovDegrees {{y: {fov}}}}}", check_files=False)
         rig = RenderRig(scenario)
-        for point in search_points(scenario, rig.scene):
-            q = solve_head_angles(point)
-            rig.set_head(q)
+        points = search_points(scenario, rig.scene)
+        views = container_views(scenario, points)
+        for index, point in enumerate(points):
+            rig.set_head(solve_head_angles(point))
             seen = {d.entity_id: d for d in detect_entities(rig.label_image(), rig.scene.label_to_entity)}
-            for entity_id, (side, place) in enumerate(container_places(scenario).items()):
-                judged = in_field_of_view(eye_pose_world(q)[:3, 3], point, place + corners, fov, ASPECT).all()
-                if judged and (entity_id not in seen or seen[entity_id].touches_border):
-                    cut.append((fov, tuple(np.round(point, 3)), side))
-    assert not cut, cut
+            for side, entity_id in CONTAINER_ENTITY_IDS.items():
+                if views[side][index]:
+                    judged += 1
+                    if entity_id not in seen or seen[entity_id].touches_border:
+                        cut.append((fov, tuple(np.round(point, 3)), side))
+    assert judged >= 8 and not cut, cut

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.special import chndtr, ndtr
 
 from gazedrake.arm_model.outcomes import FOOTPRINT_HALF_SIZE
-from gazedrake.task_model import N_OPTIONS, ArmState, HandStatus, Option
+from gazedrake.task_model import N_OPTIONS, ArmState, HandStatus, Option, side_xy
 
 
 def location_dependent_options(state: ArmState) -> np.ndarray:
@@ -134,13 +134,26 @@ class SuccessModel:
     when the palm is within ``sensitivity`` of the object's centre (the
     magnet); a release places the object when the palm is over the
     container's footprint (within ``container_half_size`` of its centre on
-    both axes). With a zero reach error both are those rules' indicator
-    functions (on squared distances, for speed).
+    both axes). A grasp aims at the belief's mean; a release at the mean
+    plus ``release_offset``. With a zero reach error both are those rules'
+    indicator functions (on squared distances, for speed).
     """
 
     sensitivity: float
     reach_error_std: float = 0.0
     container_half_size: float = FOOTPRINT_HALF_SIZE
+    release_offset: tuple = (0.0, 0.0)
+    """Where a release aims in the table plane, from the container's
+    estimated centre (m; ``arms.release_offset``). The diagram's model
+    holds the right arm's; ``for_side`` gives each arm its own."""
+
+    def for_side(self, side: str) -> SuccessModel:
+        """The model of the arm on ``side``, this one being the right
+        arm's: the release offset mirrored in y, as the arm controller
+        mirrors its palm goal (``task_model.side_xy``)."""
+        if side == "right" or not any(self.release_offset):
+            return self
+        return _mirrored(self)
 
     @functools.cached_property
     def _radial_table(self) -> tuple[np.ndarray, np.ndarray]:
@@ -168,7 +181,8 @@ class SuccessModel:
 
     def release_probability(self, offsets: np.ndarray) -> np.ndarray:
         """P(success) of a release for containers at ``offsets`` (..., 2)
-        from the aim."""
+        from the belief's mean (the release aims ``release_offset`` from
+        there)."""
         offsets = np.asarray(offsets, dtype=float)
         return self.release_probability_xy(offsets[..., 0], offsets[..., 1])
 
@@ -177,6 +191,8 @@ class SuccessModel:
         values, bit for bit): two contiguous arrays of any one shape are
         much cheaper than a reduction over a last axis of length 2."""
         h, sigma = self.container_half_size, self.reach_error_std
+        if any(self.release_offset):
+            dx, dy = dx - self.release_offset[0], dy - self.release_offset[1]
         if sigma <= 0.0:
             return ((np.abs(dx) <= h) & (np.abs(dy) <= h)).astype(float)
         return self._axis_probability(dx) * self._axis_probability(dy)
@@ -199,6 +215,13 @@ class SuccessModel:
         weights = np.asarray(weights, dtype=float)
         offsets = np.asarray(particles, dtype=float) - np.asarray(centre, dtype=float)
         return float(np.clip(weights @ self.probability(offsets, kind) / weights.sum(), 0.0, 1.0))
+
+
+@functools.cache
+def _mirrored(success: SuccessModel) -> SuccessModel:
+    """``success`` with its release offset mirrored to the left arm (one
+    copy per model, so its tables are built once)."""
+    return dataclasses.replace(success, release_offset=tuple(float(v) for v in side_xy(success.release_offset, "left")))
 
 
 def location_probability(belief, success: SuccessModel) -> float:

@@ -54,7 +54,7 @@ def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: Obser
     return GazeProblem(
         time=10.0, arms=arms, beliefs=tuple(containers + objects), search_points=SEARCH_POINTS,
         spawn_staleness={side: np.full(len(cells), 5.0) for side, cells in regions.items()}, spawn_regions=regions,
-        container_places={"right": np.array([0.35, -0.3, 0.015]), "left": np.array([0.35, 0.3, 0.015])},
+        container_views={side: np.zeros(len(SEARCH_POINTS), bool) for side in regions},
         eye_position=EYE,
         q=q, model=model, rng=rng, n_observations=N_OBSERVATIONS,
     )

@@ -35,6 +35,9 @@ class OptionGeometry:
     grasp_height: float
     release_height: float
     rest_xy_right: tuple
+    release_offset_right: tuple = (0.0, 0.0)
+    """Palm offset in the table plane from the container's estimate after
+    moveToContainer, right side."""
 
 
 def draw_duration(mean: float, spread: float, rng) -> float:
@@ -62,7 +65,7 @@ def palm_goal(option, target_position, palm_now, side,
     if option == Option.GRASP_OBJECT:
         return target_position + [0.0, 0.0, geometry.grasp_height]
     if option == Option.MOVE_TO_CONTAINER:
-        return np.array([*target_position[:2], release_z])
+        return np.array([*(target_position[:2] + side_xy(geometry.release_offset_right, side)), release_z])
     if option == Option.MOVE_TO_TABLE:
         return np.array([*side_xy(geometry.rest_xy_right, side), release_z])
     return np.asarray(palm_now, float).copy()  # releaseObject: stay

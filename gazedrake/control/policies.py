@@ -282,7 +282,7 @@ class QmdpPolicy:
         gate = gating_entity(state, arm.target_id, self._sides, beliefs,
                              side)
         return 1.0 if gate < 0 else location_probability(
-            beliefs.get(gate), self._success)
+            beliefs.get(gate), self._success.for_side(side))
 
     def choice_record(self, side, option, beliefs, palm) -> dict:
         """What the log keeps of the choice (``SideAssignment.goal_record``)."""
@@ -301,7 +301,7 @@ class QmdpPolicy:
         gate = gating_entity(state, arm.target_id, self._sides, beliefs,
                              side)
         p = 1.0 if gate < 0 else location_probability(
-            beliefs.get(gate), self._success)
+            beliefs.get(gate), self._success.for_side(side))
         option = Option(int(np.argmax(option_values(self._q, state, p))))
         target = self._target(option, side, arm, beliefs, palm)
         if target is None:

@@ -67,9 +67,6 @@ from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDE_Y_DIRECTION, HandStatus
 
-_UNIT_BOX_CORNERS = np.array([[x, y, z] for x in (-1.0, 1.0) for y in (-1.0, 1.0) for z in (-1.0, 1.0)])
-"""The eight corners of the box [-1, 1]^3."""
-
 DEFAULT_MIN_GAIN = 1e-6
 """Gain (reward units) at or below which a look counts as worthless."""
 
@@ -90,9 +87,10 @@ class GazeProblem:
     (``search_staleness``) is the sum over the cells in its view divided by
     K, so a view of the whole region counts every unseen object and a view
     of part of it only that part's share; ``new_entity_rate`` turns it into
-    p_new (``gaze_values.new_entity_probability``). ``container_places``
-    maps each side to the usual place (3,) of its container: an arm that
-    holds an object and has never seen its container searches there
+    p_new (``gaze_values.new_entity_probability``). ``container_views``
+    maps each side to (S,): whether each search point's view holds the
+    usual place of that side's container whole; an arm that holds an object
+    and has never seen its container searches those views
     (``search_inputs``).
     ``discount`` is the SMDP's gamma. ``diffusion_std`` and
     ``unseen_interval`` are the memory's unseen-diffusion rule (for
@@ -107,7 +105,7 @@ class GazeProblem:
     search_points: np.ndarray
     spawn_staleness: Mapping[str, np.ndarray]
     spawn_regions: Mapping[str, np.ndarray]
-    container_places: Mapping[str, np.ndarray]
+    container_views: Mapping[str, np.ndarray]
     eye_position: np.ndarray
     q: np.ndarray
     model: ObservationModel
@@ -116,10 +114,9 @@ class GazeProblem:
     aspect: float = 320 / 240
     object_radius: float = 0.0
     """Radius (m) of the objects, for which spawn cells a view sees (``cells_in_view``)."""
-    container_size: tuple = (0.0, 0.0, 0.0)
-    """Extent (m) of a container's box about its centre, for ``container_in_view``."""
     success: gv.SuccessModel = gv.SuccessModel(0.01)
-    """When the arms' grasps and releases succeed (``qmdp.SuccessModel``)."""
+    """When the arms' grasps and releases succeed (``qmdp.SuccessModel``):
+    the right arm's; ``success.for_side`` gives each arm's."""
     n_observations: int = 20
     new_entity_rate: float = gv.NEW_OBJECT_RATE
     fixation_cycle_time: float = 0.75
@@ -208,23 +205,13 @@ class GazeProblem:
         return {side: np.where(seen, self.spawn_staleness[side], 0.0).sum(axis=1) / max(seen.shape[1], 1)
                 for side, seen in self.cells_in_view.items()}
 
-    @functools.cached_property
-    def container_in_view(self) -> dict[str, np.ndarray]:
-        """Side -> (S,): whether each search point's view holds the container's
-        usual place whole: every corner of its box (``container_size``) in
-        view, so its blob would be clear of the image border."""
-        corners = 0.5 * _UNIT_BOX_CORNERS * np.asarray(self.container_size)
-        return {side: in_field_of_view(self.eye_position, self.search_points, np.asarray(place, dtype=float) + corners,
-                                       self.fov_y_deg, self.aspect).all(axis=1)
-                for side, place in self.container_places.items()}
-
     def search_inputs(self, arm: ArmOutlook) -> tuple[np.ndarray, np.ndarray]:
         """(staleness (S,), covers (S,)) of ``arm``'s search (``gaze_values.search_value``):
         for an arm holding an object its container, never seen but known to stand at its
         usual place, so a view holding that place finds it for sure (staleness inf);
         otherwise a new object in its side's spawn cells."""
         if arm.state.hand_status == HandStatus.GRASPING:
-            covers = self.container_in_view.get(arm.side, np.zeros(self.search_points.shape[0], dtype=bool))
+            covers = self.container_views.get(arm.side, np.zeros(self.search_points.shape[0], dtype=bool))
             return np.full(covers.shape, np.inf), covers
         return self.search_staleness[arm.side], self.coverage[arm.side]
 
@@ -268,7 +255,8 @@ def observed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,
     """Eq. 8 with the observation model; the entity counts wherever it is in view."""
     in_view = problem.sees(belief.entity_id)
     return gv.fixation_values(problem.q, arm, belief, problem.candidates, problem.model,
-                              problem.n_observations, problem.success, problem.rng, in_view, current)
+                              problem.n_observations, problem.success.for_side(arm.side), problem.rng, in_view,
+                              current)
 
 
 def fully_informed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,
@@ -290,11 +278,11 @@ def _arm_gain(problem: GazeProblem, arm: ArmOutlook, imagine: Imagination) -> gv
         current = gv.unknown_value(problem.q, arm.state, problem.discount, problem.fixation_cycle_time)
         values = np.full(n_candidates, current)
     elif arm.entity_id < 0:
-        current = gv.current_value(problem.q, arm, None, problem.success)
+        current = gv.current_value(problem.q, arm, None, problem.success.for_side(arm.side))
         values = np.full(n_candidates, current)
     else:
         belief = problem.belief(arm.entity_id)
-        current = gv.current_value(problem.q, arm, belief, problem.success)
+        current = gv.current_value(problem.q, arm, belief, problem.success.for_side(arm.side))
         values = imagine(problem, arm, belief, current)
     search = gv.search_value(problem.q, arm, *problem.search_inputs(arm),
                              problem.new_entity_rate, problem.fixation_cycle_time, problem.discount)
@@ -516,7 +504,7 @@ def module_losses(problem: GazeProblem) -> list[tuple[str, int, float]]:
                    else direction * (belief.mean[1] - problem.table_centre_y) > 0)
             if own:
                 loss = sb.module_loss(problem.q, sb.acting_state(belief.kind), belief.particles,
-                                      belief.weights, belief.kind, problem.success)
+                                      belief.weights, belief.kind, problem.success.for_side(arm.side))
                 modules.append((arm.side, belief.entity_id, loss))
     return modules
 

@@ -257,14 +257,17 @@ def _posteriors(belief: EntityBelief, fixations: np.ndarray, observations: np.nd
 def imagined_location_probability(imagined: ImaginedBeliefs, success: SuccessModel,
                                   kind: str = "object") -> np.ndarray:
     """p_omega (C, M): posterior success probability of an option aimed at each posterior mean
-    (``SuccessModel.probability`` of every particle's offset from the mean,
-    weighted by the posterior), one compiled loop
+    (a release at the mean plus the model's release offset: ``SuccessModel.probability``
+    of every particle's offset from the aim, weighted by the posterior), one compiled loop
     (``imagination_kernels.success_masses``)."""
     scale, slopes, intercepts = _radial_lines(success) if success.reach_error_std > 0.0 else (0.0, _NO_LINES, _NO_LINES)
     code = kernels.KIND_CONTAINER if kind == "container" else kernels.KIND_OBJECT
+    aims = imagined.means
+    if kind == "container" and any(success.release_offset):
+        aims = aims + np.asarray(success.release_offset)
     return kernels.success_masses(
         np.ascontiguousarray(imagined.weights, dtype=float), np.ascontiguousarray(imagined.particles, dtype=float),
-        np.ascontiguousarray(imagined.means, dtype=float), code, float(success.sensitivity),
+        np.ascontiguousarray(aims, dtype=float), code, float(success.sensitivity),
         float(success.reach_error_std), float(success.container_half_size), scale, slopes, intercepts)
 
 

@@ -197,7 +197,8 @@ def look_values(problem, decisions: list[GatedDecision], candidates: np.ndarray,
             continue
         belief = problem.belief(decision.entity_id)
         gains = decision_gains(problem.q, decision, belief, problem.candidates[candidates[seeing]],
-                               problem.model, problem.n_observations, problem.success, problem.rng,
+                               problem.model, problem.n_observations, problem.success.for_side(decision.side),
+                               problem.rng,
                                diffusion.sigmas(belief, problem.time, decision.delay))
         values[seeing] += problem.discount**decision.delay * gains
     return values

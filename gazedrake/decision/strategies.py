@@ -183,10 +183,9 @@ class ProblemSettings:
     aspect: float
     object_radius: float
     """Radius (m) of the objects: which spawn cells a view sees whole."""
-    container_places: dict
-    """Side -> the usual place (3,) of its container."""
-    container_size: tuple
-    """Extent (m) of a container's box, for which views hold it whole."""
+    container_views: dict
+    """Side -> (S,): whether each search point's view holds the usual
+    place of that side's container whole (``diagram.container_views``)."""
     n_observations: int
     fixation_cycle_time: float
     diffusion_std: float = 0.01
@@ -223,8 +222,7 @@ class ProblemStrategy:
             search_points=s.search_points,
             spawn_staleness={side: v for side, v in inputs.spawn_unseen.items() if side in sides},
             spawn_regions={side: r for side, r in s.spawn_regions.items() if side in sides},
-            container_places=s.container_places,
-            container_size=s.container_size, eye_position=inputs.eye_position,
+            container_views=s.container_views, eye_position=inputs.eye_position,
             q=s.arm.q, model=s.model,
             rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.fov_y_deg, aspect=s.aspect, object_radius=s.object_radius,

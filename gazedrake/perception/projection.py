@@ -355,3 +355,13 @@ def project_entities(*, camera_pose_world, intrinsics, width, height,
                                     (float(u_seen.mean()), float(v_seen.mean())),
                                     border))
     return tuple(detections)
+
+
+def box_seen_whole(*, camera_pose_world, intrinsics, width, height, centre, size) -> bool:
+    """Whether a box at ``centre`` (``size``: its extent), nothing in
+    front of it, would be detected clear of the image border by the camera
+    at ``camera_pose_world``: whether a view holds it whole, as the
+    Triangulator needs its blob."""
+    detections = project_entities(camera_pose_world=camera_pose_world, intrinsics=intrinsics, width=width,
+                                  height=height, boxes=[(0, np.asarray(centre, float), size)])
+    return bool(detections) and not detections[0].touches_border

@@ -181,6 +181,21 @@ class ArmConfig:
     and within the arm's reach over the container and the rest point
     (checked by IK before a trial)."""
 
+    release_offset: list[float] = dc.field(
+        default_factory=lambda: [0.0, -0.02],
+        metadata=physical_range(-0.03, 0.03, "m"))
+    """Where moveToContainer leaves the right palm, in the table plane,
+    from its container's estimated centre (m; the left arm's is mirrored):
+    2 cm to the outside, so that the hand does not hide its own container
+    from the eye (over the centre a belief 4 cm off toward the eye puts the
+    palm where it hides 55% of the box and the triangulator drops the
+    blob; 2 cm to the outside at least 90% stays seen,
+    ``tests/test_setup_premises.py``), as ``hover_offset`` does for
+    objects. The arms' policies and the gaze predict a release aimed there
+    (``qmdp.SuccessModel.release_offset``). Range -3 to 3 cm per axis: the
+    palm stays at least 2 cm inside the 10 x 10 cm footprint of a
+    container known exactly."""
+
     retarget_distance: float = dc.field(default=0.002,
                                         metadata=physical_range(0.0, 0.02, "m"))
     """A move re-plans when its goal moves further than this (m). Range 0

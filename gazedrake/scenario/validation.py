@@ -107,6 +107,7 @@ def _check_arm_lists(scenario):
     arms = scenario.arms
     _check_vector("arms.option_mean_durations", arms.option_mean_durations, 5)
     _check_vector("arms.hover_offset", arms.hover_offset, 3)
+    _check_vector("arms.release_offset", arms.release_offset, 2)
 
 
 def _check_hover(scenario):
