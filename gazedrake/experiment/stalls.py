@@ -1,6 +1,8 @@
 """Stalled arms, read from trial event logs: the signatures of the two
-known defects (README, "Known defects") in which a look expected to show
-an entity brings no sighting and the same look is chosen again.
+faults the studies found (README, "Stalls found by the studies, and
+their fixes"), in which a look expected to show an entity brings no
+sighting and the same look is chosen again; kept to show that no trial
+stalls so.
 
 - **Container loop**: an arm starts moveToContainer ``LOOP_LENGTH`` or
   more times in a row (its hand over a container it cannot see, so it
@@ -73,5 +75,6 @@ def markdown_stalls(by_label: dict) -> str:
             label, str(len(trials)), str(sum(r >= LOOP_LENGTH for r in runs)), str(max(runs)),
             str(sum(i >= IDLE_SECONDS for i in idles)), f"{max(idles):.0f}"]) + " |")
     return "\n".join([
-        "Stalled arms (the known defects' signatures, from the trial logs; `experiment/stalls.py`):", "",
+        "Stalled arms (the signatures of the stalls found by the studies, README; from the trial logs, "
+        "`experiment/stalls.py`):", "",
         *lines])
