@@ -14,7 +14,7 @@ Reads the logs only; runs no trial.
 
 from pathlib import Path
 
-from gazedrake.experiment.hand_eye import read_trial_events
+from gazedrake.experiment.hand_eye import logged_trials
 from gazedrake.experiment.specs import goal_level_parts
 
 
@@ -49,12 +49,9 @@ def goal_choices_by_condition(rows, log_dir: Path) -> dict:
     """``{"level, condition, S cm": summed trial_goal_choices}`` over the
     good rows of value-goal conditions whose log is in ``log_dir``."""
     by_label = {}
-    for row in sorted(rows, key=lambda r: (r["level"], r["condition"], r["sensitivity"], r["seed"])):
-        path = Path(log_dir) / f"{row['spec_id']}.json.gz"
-        if row["status"] != "ok" or goal_level_parts(row["level"])[0] != "value" or not path.exists():
-            continue
-        label = f"{row['level']}, {row['condition']}, {row['sensitivity'] * 100:g} cm"
-        counts = trial_goal_choices(read_trial_events(path))
+    value_rows = [r for r in rows if goal_level_parts(r["level"])[0] == "value"]
+    for _, events, label in logged_trials(value_rows, log_dir):
+        counts = trial_goal_choices(events)
         total = by_label.setdefault(label, dict.fromkeys(counts, 0))
         for key, value in counts.items():
             total[key] += value

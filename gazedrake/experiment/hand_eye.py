@@ -88,6 +88,18 @@ LOG_FRAME_KINDS = ("header", "summary")
 """Lines of a JSON-lines log that are not events of the trial."""
 
 
+def logged_trials(rows, log_dir):
+    """(row, its events, its label "level, condition, S cm") of each good
+    row whose runner log ``<spec_id>.json.gz`` is in ``log_dir``, ordered
+    by level, condition, sensitivity and seed: what the log analyses
+    (``stalls``, ``goal_choices``) read."""
+    for row in sorted(rows, key=lambda r: (r["level"], r["condition"], r["sensitivity"], r["seed"])):
+        path = Path(log_dir) / f"{row['spec_id']}.json.gz"
+        if row["status"] == "ok" and path.exists():
+            label = ", ".join(p for p in (row["level"], row["condition"], f"{row['sensitivity'] * 100:g} cm") if p)
+            yield row, read_trial_events(path), label
+
+
 def fixations_seen(events, end_time=None) -> list[dict]:
     """Every fixation command in order, with ``settled`` (when its image
     was taken; None if the gaze never settled on it), ``left`` (the next

@@ -15,7 +15,7 @@ Reads the logs only; runs no trial.
 
 from pathlib import Path
 
-from gazedrake.experiment.hand_eye import read_trial_events
+from gazedrake.experiment.hand_eye import logged_trials
 
 LOOP_LENGTH = 3
 """moveToContainer options in a row that make a container loop: one retry
@@ -53,12 +53,8 @@ def stalls_by_condition(rows, log_dir: Path) -> dict:
     """``{"level, condition, S cm": [arm_stalls of each logged trial]}``
     over the good rows whose log is in ``log_dir``."""
     by_label = {}
-    for row in sorted(rows, key=lambda r: (r["level"], r["condition"], r["sensitivity"], r["seed"])):
-        path = Path(log_dir) / f"{row['spec_id']}.json.gz"
-        if row["status"] != "ok" or not path.exists():
-            continue
-        label = ", ".join(p for p in (row["level"], row["condition"], f"{row['sensitivity'] * 100:g} cm") if p)
-        by_label.setdefault(label, []).append(arm_stalls(read_trial_events(path), row["duration"]))
+    for row, events, label in logged_trials(rows, log_dir):
+        by_label.setdefault(label, []).append(arm_stalls(events, row["duration"]))
     return by_label
 
 
