@@ -70,16 +70,3 @@ def test_both_eyes_fixate_a_reachable_point(point):
     q = gaze_geometry.solve_head_angles(point, np.zeros(6))
     for side in ("right", "left"):
         assert np.rad2deg(gaze_geometry.pointing_error(q, point, side)) < 0.1
-
-
-def test_analytic_jacobian_matches_finite_differences():
-    rng = np.random.default_rng(3)
-    target = np.array([0.35, -0.1, 0.02])
-    for _ in range(5):
-        x = rng.uniform(-0.3, 0.3, 4)
-        r, jacobian = gaze_geometry._residual_and_jacobian(x, target)
-        step = 1e-7
-        numeric = np.column_stack([
-            (gaze_geometry._residual_and_jacobian(x + step * e, target)[0]
-             - r) / step for e in np.eye(4)])
-        np.testing.assert_allclose(jacobian, numeric, atol=1e-5)

@@ -8,7 +8,8 @@ Everything here is expressed in the iCub *root* frame (x backward, y right,
 z up); :data:`X_WORLD_ROOT` maps it into the project's world frame
 (x forward, y left, z up, same origin).
 
-This module is plain numpy. It is the single source of the humanoid's
+The chains are multiplied out by the compiled ``chain_kernels`` (the
+numpy products' bits). This module is the single source of the humanoid's
 geometry: ``humanoid_model`` turns these rows into the URDF that Drake loads.
 """
 
@@ -17,6 +18,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from gazedrake.robot import chain_kernels
 
 DEG = np.pi / 180.0
 
@@ -110,25 +113,42 @@ def dh_transform(row: DhRow, q: float) -> np.ndarray:
     theta = q + row.offset
     ct, st = math.cos(theta), math.sin(theta)
     ca, sa = math.cos(row.alpha), math.sin(row.alpha)
-    return np.array([
-        [ct, -st * ca, st * sa, row.a * ct],
-        [st, ct * ca, -ct * sa, row.a * st],
-        [0.0, sa, ca, row.d],
-        [0.0, 0.0, 0.0, 1.0]])
+    return np.array([ct, -st * ca, st * sa, row.a * ct,
+                     st, ct * ca, -ct * sa, row.a * st,
+                     0.0, sa, ca, row.d,
+                     0.0, 0.0, 0.0, 1.0]).reshape(4, 4)
+
+
+def dh_table(rows) -> np.ndarray:
+    """DH rows as ``chain_kernels`` reads them: one row per joint of
+    (a, d, cos alpha, sin alpha, offset)."""
+    return np.array([[row.a, row.d, math.cos(row.alpha), math.sin(row.alpha),
+                      row.offset] for row in rows]).reshape(-1, 5)
+
+
+def _chain_pose(base, table, q) -> np.ndarray:
+    """``base * prod H_i`` of the rows ``table`` at the angles ``q``."""
+    q = np.asarray(q, float)
+    if len(q) != len(table):
+        raise ValueError(f"{len(q)} angles for a chain of {len(table)} joints")
+    return chain_kernels.chain_pose(base, table, q)
 
 
 def chain_pose(rows, q) -> np.ndarray:
     """Pose of a chain's last frame in the root frame, ``H0 * prod H_i``."""
-    pose = H0_ROOT
-    for row, qi in zip(rows, q):
-        pose = pose @ dh_transform(row, qi)
-    return pose
+    return _chain_pose(H0_ROOT, dh_table(rows), q)
+
+
+@functools.cache
+def _palm_table(side: str) -> np.ndarray:
+    """The DH table of the torso and one arm."""
+    return dh_table(TORSO_ROWS + arm_rows(side))
 
 
 def palm_pose_root(side: str, q_arm) -> np.ndarray:
     """Palm frame in the root frame for 7 arm angles, torso at zero."""
-    rows = TORSO_ROWS + arm_rows(side)
-    return chain_pose(rows, np.concatenate([np.zeros(3), q_arm]))
+    return _chain_pose(H0_ROOT, _palm_table(side),
+                       np.concatenate([np.zeros(3), q_arm]))
 
 
 @functools.cache
@@ -137,10 +157,13 @@ def neck_base_root(side: str) -> np.ndarray:
     return chain_pose(TORSO_ROWS + eye_rows(side)[:1], np.zeros(3))
 
 
+@functools.cache
+def _head_table(side: str) -> np.ndarray:
+    """The DH table of the head joints of one eye's chain."""
+    return dh_table(eye_rows(side)[1:])
+
+
 def eye_pose_root(side: str, q_head) -> np.ndarray:
     """Eye optical frame in the root frame for (neck pitch, roll, yaw,
     eyes tilt, this eye's pan), torso at zero."""
-    pose = neck_base_root(side)
-    for row, qi in zip(eye_rows(side)[1:], q_head):
-        pose = pose @ dh_transform(row, qi)
-    return pose
+    return _chain_pose(neck_base_root(side), _head_table(side), q_head)

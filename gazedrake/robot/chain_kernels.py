@@ -1,0 +1,110 @@
+"""Compiled forward kinematics of DH chains (``icub_kinematics``,
+``gaze_kernels``).
+
+Forward kinematics runs tens of thousands of times a trial (the palm, the
+eyes, the gaze solve), each a few 4x4 numpy products. Here a chain is one
+loop, with the float64 operations of the numpy code in the same order, so
+every bit is the same: a matrix product is the BLAS ``dgemm`` numpy calls
+(a chain of fused multiply-adds over the inner index from +0,
+:func:`_fma`), a matrix-vector product and a dot product are plain sums
+from +0 in index order, as numpy computes them for these sizes
+(``tests/test_chain_kernels.py`` checks them against numpy). A chain's rows
+are given as a table, one row per joint of (a, d, cos alpha, sin alpha,
+offset) (``icub_kinematics.dh_table``). No fast-math flags. Compiled once
+and cached on disk (``cache=True``).
+"""
+
+import math
+
+import numba
+import numpy as np
+from llvmlite import ir
+from numba.core import cgutils, types
+from numba.extending import intrinsic
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """``a * b + c`` rounded once (the FMA instruction BLAS kernels use)."""
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, sig, args):
+        double = ir.DoubleType()
+        fma = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(double, [double] * 3),
+            "llvm.fma.f64")
+        return builder.call(fma, args)
+
+    return signature, codegen
+
+
+@numba.njit(cache=True)
+def fused_matmul(a, b):
+    """``a @ b`` as numpy's BLAS ``dgemm`` computes it for small float64
+    matrices: each entry a chain of fused multiply-adds from +0 (not for a
+    ``b`` of one column, which numpy multiplies as a vector)."""
+    m, inner = a.shape
+    n = b.shape[1]
+    out = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            total = 0.0
+            for k in range(inner):
+                total = _fma(a[i, k], b[k, j], total)
+            out[i, j] = total
+    return out
+
+
+@numba.njit(cache=True)
+def dh_matrix(a, d, cos_alpha, sin_alpha, theta):
+    """``Rz(theta) Tz(d) Tx(a) Rx(alpha)`` as ``icub_kinematics.dh_transform``
+    builds it (``theta`` includes the row's offset)."""
+    ct, st = math.cos(theta), math.sin(theta)
+    out = np.zeros((4, 4))
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = (
+        ct, -st * cos_alpha, st * sin_alpha, a * ct)
+    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = (
+        st, ct * cos_alpha, -ct * sin_alpha, a * st)
+    out[2, 1], out[2, 2], out[2, 3] = sin_alpha, cos_alpha, d
+    out[3, 3] = 1.0
+    return out
+
+
+@numba.njit(cache=True)
+def _next_pose(pose, row, q):
+    """``pose`` times the DH matrix of ``row`` (a, d, cos alpha, sin
+    alpha, offset) at the angle ``q``."""
+    return fused_matmul(pose, dh_matrix(row[0], row[1], row[2], row[3],
+                                        q + row[4]))
+
+
+@numba.njit(cache=True)
+def chain_frames(base, rows, q):
+    """The pose before each joint of a chain (its rotation axis is the z
+    axis) and the chain's last pose: ``base`` times the DH matrices of
+    ``rows`` (one row per joint) at the angles ``q``."""
+    frames = np.empty((len(q), 4, 4))
+    pose = base
+    for i in range(len(q)):
+        frames[i] = pose
+        pose = _next_pose(pose, rows[i], q[i])
+    return frames, pose
+
+
+@numba.njit(cache=True)
+def chain_pose(base, rows, q):
+    """The last pose of the chain of :func:`chain_frames`."""
+    pose = base
+    for i in range(len(q)):
+        pose = _next_pose(pose, rows[i], q[i])
+    return pose
+
+
+@numba.njit(cache=True)
+def sum_of_products(a, b):
+    """``a @ b`` of two vectors as numpy computes it here: in index order
+    from +0, without fused multiply-adds."""
+    total = 0.0
+    for i in range(len(a)):
+        total = total + a[i] * b[i]
+    return total
