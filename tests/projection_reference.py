@@ -70,12 +70,48 @@ def hidden(parts, u, v, depth, camera_pose_world, intrinsics):
     return hidden
 
 
+def _pixel_box(lower_uv, upper_uv, width, height):
+    """The pixel centres of the box [lower, upper] clipped to the image, as
+    flat (u, v) arrays."""
+    u0, v0 = np.maximum(np.ceil(lower_uv), 0).astype(int)
+    u1, v1 = np.minimum(np.floor(upper_uv), [width - 1, height - 1]
+                        ).astype(int)
+    if u1 < u0 or v1 < v0:
+        return np.empty(0), np.empty(0)
+    v, u = np.mgrid[v0:v1 + 1, u0:u1 + 1]
+    return u.ravel().astype(float), v.ravel().astype(float)
+
+
+def sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
+                  height):
+    """``projection._sphere_pixels`` in numpy: the rays of the whole pixel
+    box, then one matrix product with the cone's axis."""
+    from gazedrake.perception.projection import _project
+
+    uv, depth = _project(centre[None], camera_pose_world, intrinsics)
+    offset = centre - camera_pose_world[:3, 3]
+    distance = np.linalg.norm(offset)
+    if depth[0] <= radius or distance <= radius:
+        return np.empty(0), np.empty(0)
+    radius_px = intrinsics.fy * radius / np.sqrt(distance**2 - radius**2)
+    stretch = (distance / depth[0]) ** 2
+    half = radius_px * stretch + 1.0
+    u, v = _pixel_box(uv[0] - half, uv[0] + half, width, height)
+    if len(u) == 0:
+        return u, v
+    cos_cone = np.sqrt(1.0 - (radius / distance) ** 2)
+    rays = _rays(u, v, camera_pose_world, intrinsics)
+    inside = rays @ (offset / distance) >= cos_cone
+    return u[inside], v[inside]
+
+
 def box_pixels(centre, size, camera_pose_world, intrinsics, width, height):
-    """``projection._box_pixels`` with the hull from Qhull
-    (``scipy.spatial.ConvexHull``), as before the monotone chain."""
+    """``projection._box_pixels`` in numpy, with the hull from Qhull
+    (``scipy.spatial.ConvexHull``), as before the monotone chain and the
+    compiled pixel test."""
     from scipy.spatial import ConvexHull
 
-    from gazedrake.perception.projection import _box_corners, _pixel_box, _project
+    from gazedrake.perception.projection import _box_corners, _project
 
     uv, depth = _project(_box_corners(centre, size), camera_pose_world, intrinsics)
     if np.any(depth <= 1e-3):

@@ -1,8 +1,11 @@
-"""The projection detector's compiled arm test against the numpy code it
+"""The projection detector's compiled kernels against the numpy code they
 replaced (``projection_reference``): the same numbers to the bit, over
 random inputs and the edge cases (a segment of zero length, rays parallel
-to a segment or to a box face, an origin inside a box, a zero range), and
-the box silhouette's monotone-chain hull against Qhull's."""
+to a segment or to a box face, an origin inside a box, a zero range, a
+single pixel), and the box silhouette's monotone-chain hull against
+Qhull's. The kernels' three-term sums are the ones numpy's BLAS makes of
+its matrix products here; the first tests pin that, so a BLAS that sums
+otherwise fails them by name."""
 
 import numpy as np
 import projection_reference as reference
@@ -27,6 +30,78 @@ def _unit(rows):
 def _random_rotations(rng, n):
     q, _ = np.linalg.qr(rng.normal(size=(n, 3, 3)))
     return q
+
+
+def _camera_pose(rng):
+    pose = np.eye(4)
+    pose[:3, :3] = _random_rotations(rng, 1)[0]
+    pose[:3, 3] = rng.normal(0.0, 0.3, 3)
+    return pose
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 37, 1000])
+def test_the_kernels_sum_numpys_matrix_products_as_its_blas_does(n):
+    rng = np.random.default_rng(n)
+    for _ in range(max(1, 2000 // n)):
+        rows, rotation, vector = rng.normal(size=(n, 3)), _random_rotations(rng, 1)[0], rng.normal(size=3)
+        several = [kernels._gemm_dot(*x, *rotation[:, j]) for x in rows for j in range(3)]
+        one = [kernels._plain_dot(*x, *rotation[:, j]) for x in rows for j in range(3)]
+        np.testing.assert_array_equal(np.reshape(one if n == 1 else several, (n, 3)), rows @ rotation)
+        several = [kernels._gemv_dot(*x, *vector) for x in rows]
+        one = [kernels._plain_dot(*x, *vector) for x in rows]
+        np.testing.assert_array_equal(one if n == 1 else several, rows @ vector)
+    row = rng.normal(size=(1, 3))
+    np.testing.assert_array_equal([kernels._gemv_dot(*row[0], *rotation[j]) for j in range(3)],
+                                  (row @ rotation.T)[0])
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 500])
+def test_a_camera_ray_is_the_numpy_one_to_the_bit(n):
+    rng = np.random.default_rng(n)
+    for _ in range(max(1, 3000 // n)):
+        pose = _camera_pose(rng)
+        u, v = rng.integers(0, WIDTH, n).astype(float), rng.integers(0, HEIGHT, n).astype(float)
+        expected = projection._rays(u, v, pose, INTRINSICS)
+        got = [kernels._camera_ray(u[i], v[i], pose[:3, :3], *INTRINSICS, n == 1) for i in range(n)]
+        np.testing.assert_array_equal(got, expected)
+
+
+def test_a_sphere_silhouette_is_the_numpy_one():
+    rng = np.random.default_rng(4)
+    seen, cut = 0, 0
+    for i in range(600):
+        centre = np.array([rng.uniform(0.1, 0.8), rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2)])
+        radius = rng.uniform(0.003, 0.04)
+        pose = camera_aimed_at(centre + rng.normal(0.0, 0.05 if i % 2 else 0.2, 3))
+        expected = reference.sphere_pixels(centre, radius, pose, INTRINSICS, WIDTH, HEIGHT)
+        got = projection._sphere_pixels(centre, radius, pose, INTRINSICS, WIDTH, HEIGHT)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+        seen += len(expected[0]) > 0
+        cut += np.any((expected[0] == 0) | (expected[1] == 0) | (expected[0] == WIDTH - 1)
+                      | (expected[1] == HEIGHT - 1))
+    assert seen > 300 and cut > 30
+
+
+def test_a_cone_edge_pixel_is_kept_or_dropped_as_numpy_does():
+    """The cone's cosine set to a pixel's own ray . axis, so a sum one
+    unit in the last place off drops it; boxes of one pixel (numpy's rays
+    and product then take other BLAS kernels) and of several."""
+    rng = np.random.default_rng(6)
+    for n_side in [1, 1, 1, 2, 9] * 40:
+        pose = _camera_pose(rng)
+        lower = rng.uniform(-3.0, WIDTH - 10.0, 2)
+        upper = lower + n_side - 1 + rng.uniform(0.0, 0.9, 2)
+        axis = _unit(rng.normal(size=(1, 3)))[0]
+        u, v = reference._pixel_box(lower, upper, WIDTH, HEIGHT)
+        if len(u) == 0:
+            continue
+        along = projection._rays(u, v, pose, INTRINSICS) @ axis
+        cos_cone = along[rng.integers(len(u))]
+        expected = along >= cos_cone
+        got = kernels.sphere_silhouette(*lower, *upper, axis, cos_cone, pose[:3, :3], *INTRINSICS, WIDTH, HEIGHT)
+        np.testing.assert_array_equal(got[0], u[expected])
+        np.testing.assert_array_equal(got[1], v[expected])
 
 
 def _capsule_cases(rng, n=400):
@@ -90,7 +165,31 @@ def test_the_arm_hides_the_same_pixels_as_the_numpy_test():
         expected = reference.hidden(parts, u, v, depth, pose, INTRINSICS)
         np.testing.assert_array_equal(parts.hidden(u, v, depth, pose, INTRINSICS), expected)
         hidden_pixels += int(expected.sum())
+        for i in np.flatnonzero(expected)[:20]:   # a single pixel's ray (numpy: another BLAS kernel)
+            assert parts.hidden(u[i:i + 1], v[i:i + 1], depth[i:i + 1], pose, INTRINSICS)[0]
     assert hidden_pixels > 1000   # the views did put the arms in front of many pixels
+
+
+@pytest.mark.parametrize("n_pixels", [1, 2])
+def test_a_ray_grazing_a_link_hides_its_pixel_as_numpy_does(n_pixels):
+    """A link whose radius is the numpy ray's own distance from it: a ray
+    one unit in the last place off can miss it."""
+    rng = np.random.default_rng(n_pixels)
+    for _ in range(150):
+        pose = _camera_pose(rng)
+        u = rng.integers(0, WIDTH, n_pixels).astype(float)
+        v = rng.integers(0, HEIGHT, n_pixels).astype(float)
+        rays = projection._rays(u, v, pose, INTRINSICS)
+        a = pose[:3, 3] + 0.3 * rays[0] + rng.normal(0.0, 0.02, 3)
+        b = a + rng.normal(0.0, 0.05, 3)
+        distance, _ = reference._ray_capsule_distance(pose[:3, 3], rays[:1], a[None], b[None], np.array([5.0]))
+        parts = ArmParts(starts=a[None], ends=b[None], radii=distance, link_boxes=projection._NEVER_CULLED[None],
+                         link_nearest=np.array([-np.inf]), palm_poses=np.empty((0, 4, 4)),
+                         palm_half_sizes=np.empty((0, 3)), palm_boxes=np.empty((0, 4)), palm_nearest=np.empty(0))
+        depth = np.full(n_pixels, 5.0)
+        expected = reference.hidden(parts, u, v, depth, pose, INTRINSICS)
+        assert expected[0]
+        np.testing.assert_array_equal(parts.hidden(u, v, depth, pose, INTRINSICS), expected)
 
 
 def test_no_part_in_view_hides_nothing_and_casts_no_ray():
@@ -112,3 +211,19 @@ def test_a_box_silhouette_is_the_one_qhull_gives():
         np.testing.assert_array_equal(got[1], expected[1])
         nonempty += len(expected[0]) > 0
     assert nonempty > 250
+
+
+def test_a_box_cut_by_the_image_border_keeps_the_pixels_inside():
+    rng = np.random.default_rng(8)
+    cut = 0
+    for _ in range(200):
+        centre = np.array([rng.uniform(0.15, 0.5), rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1)])
+        size = rng.uniform(0.02, 0.15, 3)
+        pose = camera_aimed_at(centre + rng.normal(0.0, 0.25, 3))
+        expected = reference.box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
+        got = projection._box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+        cut += np.any((expected[0] == 0) | (expected[1] == 0) | (expected[0] == WIDTH - 1)
+                      | (expected[1] == HEIGHT - 1))
+    assert cut > 30

@@ -51,23 +51,12 @@ def _project(points_world, camera_pose_world, intrinsics):
     return uv, depth
 
 
-def _pixel_box(lower_uv, upper_uv, width, height):
-    """The pixel centres of the box [lower, upper] clipped to the image, as
-    flat (u, v) arrays, and whether the box reaches past the image edge."""
-    u0, v0 = np.maximum(np.ceil(lower_uv), 0).astype(int)
-    u1, v1 = np.minimum(np.floor(upper_uv), [width - 1, height - 1]
-                        ).astype(int)
-    if u1 < u0 or v1 < v0:
-        return np.empty(0), np.empty(0)
-    v, u = np.mgrid[v0:v1 + 1, u0:u1 + 1]
-    return u.ravel().astype(float), v.ravel().astype(float)
-
-
 def _sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
                    height):
     """Pixels of a sphere's silhouette: those whose ray lies inside the
     cone tangent to the sphere (an ellipse off the optical axis, as in a
-    render)."""
+    render), tested over the pixel box that holds the ellipse
+    (``projection_kernels.sphere_silhouette``)."""
     uv, depth = _project(centre[None], camera_pose_world, intrinsics)
     offset = centre - camera_pose_world[:3, 3]
     distance = np.linalg.norm(offset)
@@ -76,13 +65,16 @@ def _sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
     radius_px = intrinsics.fy * radius / np.sqrt(distance**2 - radius**2)
     stretch = (distance / depth[0]) ** 2  # the ellipse's long axis
     half = radius_px * stretch + 1.0
-    u, v = _pixel_box(uv[0] - half, uv[0] + half, width, height)
-    if len(u) == 0:
-        return u, v
     cos_cone = np.sqrt(1.0 - (radius / distance) ** 2)
-    rays = _rays(u, v, camera_pose_world, intrinsics)
-    inside = rays @ (offset / distance) >= cos_cone
-    return u[inside], v[inside]
+    (u, v), = uv
+    return kernels.sphere_silhouette(u - half, v - half, u + half, v + half, offset / distance, cos_cone,
+                                     camera_pose_world[:3, :3], *_camera_constants(intrinsics), width, height)
+
+
+def _camera_constants(intrinsics):
+    """fx, fy, cx, cy as floats, for the kernels."""
+    return (float(intrinsics.fx), float(intrinsics.fy), float(intrinsics.cx),
+            float(intrinsics.cy))
 
 
 _CUBE = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1)
@@ -97,18 +89,15 @@ def _box_corners(centre, size):
 def _box_pixels(centre, size, camera_pose_world, intrinsics, width,
                 height):
     """Pixels of an axis-aligned box's silhouette (the convex hull of its
-    projected corners)."""
+    projected corners; ``projection_kernels.hull_silhouette``)."""
     uv, depth = _project(_box_corners(centre, size), camera_pose_world,
                          intrinsics)
     if np.any(depth <= 1e-3):
         return np.empty(0), np.empty(0)
-    u, v = _pixel_box(uv.min(axis=0), uv.max(axis=0), width, height)
-    if len(u) == 0:
-        return u, v
-    equations = _hull_equations(uv)
-    inside = np.all(equations[:, 0, None] * u + equations[:, 1, None] * v
-                    + equations[:, 2, None] <= 1e-9, axis=0)
-    return u[inside], v[inside]
+    (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
+    if u1 < 0 or v1 < 0 or u0 > width - 1 or v0 > height - 1:   # wholly outside the image
+        return np.empty(0), np.empty(0)
+    return kernels.hull_silhouette(u0, v0, u1, v1, _hull_equations(uv), width, height)
 
 
 def _cross(o, a, b) -> float:
@@ -238,19 +227,13 @@ class ArmParts:
         """Which pixels (u, v) of entities at ``depth`` (per pixel) a part
         hides: a ray meets it nearer than the entity. A pixel outside a
         part's pixel box, or nearer than the part can be, is not tested
-        against it; a pixel no part can hide casts no ray (the loops are
-        ``projection_kernels``)."""
-        hidden = np.zeros(len(u), bool)
-        rows = np.flatnonzero(kernels.may_be_hidden(u, v, depth, self.link_boxes, self.link_nearest,
-                                                    self.palm_boxes, self.palm_nearest))
-        if len(rows) == 0:
-            return hidden
-        origin = np.asarray(camera_pose_world, float)[:3, 3]
-        rays = _rays(u[rows], v[rows], camera_pose_world, intrinsics)
-        hidden[rows] = kernels.rays_hit_parts(
-            origin, rays, u[rows], v[rows], depth[rows], self.starts, self.ends, self.radii, self.link_boxes,
-            self.link_nearest, self.palm_poses, self.palm_half_sizes, self.palm_boxes, self.palm_nearest)
-        return hidden
+        against it; a pixel no part can hide casts no ray
+        (``projection_kernels.hidden_pixels``)."""
+        pose = np.asarray(camera_pose_world, float)
+        return kernels.hidden_pixels(
+            u, v, depth, pose[:3, 3], pose[:3, :3], *_camera_constants(intrinsics), self.starts, self.ends,
+            self.radii, self.link_boxes, self.link_nearest, self.palm_poses, self.palm_half_sizes, self.palm_boxes,
+            self.palm_nearest)
 
 
 class _FrustumTest:

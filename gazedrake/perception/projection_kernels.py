@@ -17,6 +17,123 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+
+@intrinsic
+def _fma(typingctx, x, y, z):
+    """x * y + z rounded once (LLVM's ``fma``: the CPU's fused multiply-add,
+    or libm's correctly rounded ``fma`` where it has none)."""
+    def codegen(context, builder, signature, args):
+        double = ir.DoubleType()
+        fma = builder.module.declare_intrinsic("llvm.fma", [double], ir.FunctionType(double, [double] * 3))
+        return builder.call(fma, args)
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
+@numba.njit(cache=True)
+def _gemm_dot(x0, x1, x2, y0, y1, y2):
+    """x . y as one element of numpy's matrix product of an (N, 3) matrix,
+    N > 1, with a 3 x 3 one: OpenBLAS's dgemm fuses each term into the
+    running sum, fma(x2, y2, fma(x1, y1, x0 y0))."""
+    return _fma(x2, y2, _fma(x1, y1, x0 * y0))
+
+
+@numba.njit(cache=True)
+def _gemv_dot(x0, x1, x2, y0, y1, y2):
+    """x . y as one element of numpy's product of an (N, 3) matrix, N > 1,
+    with a vector, or of a (1, 3) row with a transposed 3 x 3 matrix:
+    OpenBLAS's dgemv, fma(x2, y2, fma(x0, y0, x1 y1))."""
+    return _fma(x2, y2, _fma(x0, y0, x1 * y1))
+
+
+@numba.njit(cache=True)
+def _plain_dot(x0, x1, x2, y0, y1, y2):
+    """x . y summed in order, (x0 y0 + x1 y1) + x2 y2: numpy's product of a
+    (1, 3) row with a vector, and its row sums of squares (``norm(axis=1)``)."""
+    return (x0 * y0 + x1 * y1) + x2 * y2
+
+
+@numba.njit(cache=True)
+def _camera_ray(u, v, rotation, fx, fy, cx, cy, single):
+    """Unit world direction of the camera ray through pixel (u, v):
+    ``projection._rays``'s row for a call with one pixel (``single``) or
+    more, whose matrix products numpy hands to different BLAS kernels."""
+    x, y = (u - cx) / fx, (v - cy) / fy
+    if single:
+        r0 = _gemv_dot(x, y, 1.0, rotation[0, 0], rotation[0, 1], rotation[0, 2])
+        r1 = _gemv_dot(x, y, 1.0, rotation[1, 0], rotation[1, 1], rotation[1, 2])
+        r2 = _gemv_dot(x, y, 1.0, rotation[2, 0], rotation[2, 1], rotation[2, 2])
+    else:
+        r0 = _gemm_dot(x, y, 1.0, rotation[0, 0], rotation[0, 1], rotation[0, 2])
+        r1 = _gemm_dot(x, y, 1.0, rotation[1, 0], rotation[1, 1], rotation[1, 2])
+        r2 = _gemm_dot(x, y, 1.0, rotation[2, 0], rotation[2, 1], rotation[2, 2])
+    norm = math.sqrt(_plain_dot(r0, r1, r2, r0, r1, r2))
+    return r0 / norm, r1 / norm, r2 / norm
+
+
+@numba.njit(cache=True)
+def _pixel_range(low, high, size):
+    """First and last pixel centre in [low, high] and in [0, size - 1]
+    (``projection._pixel_box`` along one axis; first > last where none)."""
+    first = max(math.ceil(low), 0.0)
+    last = min(math.floor(high), size - 1.0)
+    if last < first:
+        return 0, -1
+    return int(first), int(last)
+
+
+@numba.njit(cache=True)
+def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis, cos_cone, rotation, fx, fy, cx, cy, width,
+                      height):
+    """Pixels (u, v) of the box [lower, upper] in the image whose camera
+    ray lies inside the cone about the unit ``axis`` of half-angle cosine
+    ``cos_cone``: a sphere's silhouette, as ``projection._sphere_pixels``
+    computed it with numpy (rays of all the box's pixels, then one matrix
+    product with the axis)."""
+    u0, u1 = _pixel_range(lower_u, upper_u, width)
+    v0, v1 = _pixel_range(lower_v, upper_v, height)
+    n_box = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
+    u_out, v_out = np.empty(n_box), np.empty(n_box)
+    single = n_box == 1
+    n = 0
+    for v in range(v0, v1 + 1):
+        for u in range(u0, u1 + 1):
+            r0, r1, r2 = _camera_ray(float(u), float(v), rotation, fx, fy, cx, cy, single)
+            if single:
+                along = _plain_dot(r0, r1, r2, axis[0], axis[1], axis[2])
+            else:
+                along = _gemv_dot(r0, r1, r2, axis[0], axis[1], axis[2])
+            if along >= cos_cone:
+                u_out[n], v_out[n] = u, v
+                n += 1
+    return u_out[:n], v_out[:n]
+
+
+@numba.njit(cache=True)
+def hull_silhouette(lower_u, lower_v, upper_u, upper_v, equations, width, height):
+    """Pixels (u, v) of the box [lower, upper] in the image inside the
+    convex polygon of edges ``equations`` (rows n_u, n_v, offset: inside
+    where n . x + offset <= 1e-9), as ``projection._box_pixels`` tested them
+    with numpy."""
+    u0, u1 = _pixel_range(lower_u, upper_u, width)
+    v0, v1 = _pixel_range(lower_v, upper_v, height)
+    n_box = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
+    u_out, v_out = np.empty(n_box), np.empty(n_box)
+    n = 0
+    for v in range(v0, v1 + 1):
+        for u in range(u0, u1 + 1):
+            inside = True
+            for e in range(len(equations)):
+                if not (equations[e, 0] * u + equations[e, 1] * v + equations[e, 2] <= 1e-9):
+                    inside = False
+                    break
+            if inside:
+                u_out[n], v_out[n] = u, v
+                n += 1
+    return u_out[:n], v_out[:n]
 
 
 @numba.njit(cache=True)
@@ -56,27 +173,32 @@ def _clip(x, low, high):
 
 
 @numba.njit(cache=True)
-def _dot(x, y):
-    """x . y for 3-vectors, summed in the order numpy's ``einsum("ij,ij->i")``
-    sums a row of three (its SIMD pairs: (x0 y0 + x2 y2) + x1 y1), so the
-    distances are the numpy code's to the bit."""
-    return (x[0] * y[0] + x[2] * y[2]) + x[1] * y[1]
+def _dot(x0, x1, x2, y0, y1, y2):
+    """x . y for 3-vectors given by their components, summed in the order
+    numpy's ``einsum("ij,ij->i")`` sums a row of three (its SIMD pairs:
+    (x0 y0 + x2 y2) + x1 y1), so the distances are the numpy code's to the
+    bit."""
+    return (x0 * y0 + x2 * y2) + x1 * y1
 
 
 @numba.njit(cache=True)
 def ray_capsule_distance(origin, ray, a, b, max_range):
     """Smallest distance between the ray from ``origin`` (up to
     ``max_range``) and the segment a-b, with the ray parameter there:
-    ``projection._ray_capsule_distance`` for one pair."""
-    d = b - a
-    w = origin - a
-    dd, rd, wd, wr = _dot(d, d), _dot(ray, d), _dot(w, d), _dot(ray, w)
+    ``projection._ray_capsule_distance`` for one pair. The vectors are
+    kept as scalar components: this runs for every candidate (pixel, link)
+    pair, and temporary arrays would be allocated for each."""
+    d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    w0, w1, w2 = origin[0] - a[0], origin[1] - a[1], origin[2] - a[2]
+    r0, r1, r2 = ray[0], ray[1], ray[2]
+    dd, rd = _dot(d0, d1, d2, d0, d1, d2), _dot(r0, r1, r2, d0, d1, d2)
+    wd, wr = _dot(w0, w1, w2, d0, d1, d2), _dot(r0, r1, r2, w0, w1, w2)
     denom = max(dd - rd * rd, 1e-12)
     s = _clip((rd * wd - dd * wr) / denom, 0.0, max_range)
     t = _clip((wd + s * rd) / max(dd, 1e-12), 0.0, 1.0)
     s = _clip(t * rd - wr, 0.0, max_range)
-    closest = w + s * ray - t * d
-    return math.sqrt(_dot(closest, closest)), s
+    c0, c1, c2 = w0 + s * r0 - t * d0, w1 + s * r1 - t * d1, w2 + s * r2 - t * d2
+    return math.sqrt(_dot(c0, c1, c2, c0, c1, c2)), s
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -102,11 +224,15 @@ def ray_box_entry(local_origin, ray, rotation, half_size):
 
 
 @numba.njit(cache=True)
-def rays_hit_parts(origin, rays, u, v, depth, starts, ends, radii, link_boxes, link_nearest, palm_poses,
-                   palm_half_sizes, palm_boxes, palm_nearest):
-    """(P,) whether each pixel's ray meets a link or a palm nearer than its
-    entity, testing only the parts whose pixel box holds it and that can
-    be nearer."""
+def hidden_pixels(u, v, depth, origin, rotation, fx, fy, cx, cy, starts, ends, radii, link_boxes, link_nearest,
+                  palm_poses, palm_half_sizes, palm_boxes, palm_nearest):
+    """(P,) whether each pixel (u, v) of an entity at ``depth`` is hidden:
+    its camera ray (from ``origin``, camera axes ``rotation``) meets a link
+    or a palm nearer than the entity. Only the parts whose pixel box holds
+    the pixel and that can be nearer are tested, and only the pixels some
+    part may hide cast a ray (``projection._rays`` of those pixels)."""
+    candidates = np.flatnonzero(may_be_hidden(u, v, depth, link_boxes, link_nearest, palm_boxes, palm_nearest))
+    single = len(candidates) == 1
     palm_origins = np.empty((len(palm_nearest), 3))
     for k in range(len(palm_nearest)):
         offset = origin - palm_poses[k, :3, 3]
@@ -114,10 +240,12 @@ def rays_hit_parts(origin, rays, u, v, depth, starts, ends, radii, link_boxes, l
             palm_origins[k, i] = (offset[0] * palm_poses[k, 0, i] + offset[1] * palm_poses[k, 1, i]
                                   + offset[2] * palm_poses[k, 2, i])
     hidden = np.zeros(len(u), np.bool_)
-    for p in range(len(u)):
+    ray = np.empty(3)
+    for p in candidates:
+        ray[0], ray[1], ray[2] = _camera_ray(u[p], v[p], rotation, fx, fy, cx, cy, single)
         for c in range(len(link_nearest)):
             if _in_box(u[p], v[p], depth[p], link_boxes[c], link_nearest[c]):
-                distance, s = ray_capsule_distance(origin, rays[p], starts[c], ends[c], depth[p])
+                distance, s = ray_capsule_distance(origin, ray, starts[c], ends[c], depth[p])
                 if distance <= radii[c] and s < depth[p]:
                     hidden[p] = True
                     break
@@ -125,7 +253,7 @@ def rays_hit_parts(origin, rays, u, v, depth, starts, ends, radii, link_boxes, l
             continue
         for k in range(len(palm_nearest)):
             if _in_box(u[p], v[p], depth[p], palm_boxes[k], palm_nearest[k]):
-                if ray_box_entry(palm_origins[k], rays[p], palm_poses[k, :3, :3], palm_half_sizes[k]) < depth[p]:
+                if ray_box_entry(palm_origins[k], ray, palm_poses[k, :3, :3], palm_half_sizes[k]) < depth[p]:
                     hidden[p] = True
                     break
     return hidden
