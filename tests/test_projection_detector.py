@@ -119,7 +119,7 @@ def _brute_force_hidden(u, v, depth, pose, arms, nearer_spheres=()):
     """Every pixel's ray against every link, palm and nearer sphere,
     nothing culled."""
     origin = pose[:3, 3]
-    rays = projection._rays(u, v, pose, INTRINSICS)
+    rays = projection_reference._rays(u, v, pose, INTRINSICS)
     hidden = np.zeros(len(u), bool)
     for arm, q_arm in arms:
         segments, palm = arm.geometry(q_arm)

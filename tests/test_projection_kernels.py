@@ -7,6 +7,8 @@ Qhull's. The kernels' three-term sums are the ones numpy's BLAS makes of
 its matrix products here; the first tests pin that, so a BLAS that sums
 otherwise fails them by name."""
 
+import dataclasses as dc
+
 import numpy as np
 import projection_reference as reference
 import pytest
@@ -61,9 +63,23 @@ def test_a_camera_ray_is_the_numpy_one_to_the_bit(n):
     for _ in range(max(1, 3000 // n)):
         pose = _camera_pose(rng)
         u, v = rng.integers(0, WIDTH, n).astype(float), rng.integers(0, HEIGHT, n).astype(float)
-        expected = projection._rays(u, v, pose, INTRINSICS)
+        expected = reference._rays(u, v, pose, INTRINSICS)
         got = [kernels._camera_ray(u[i], v[i], pose[:3, :3], *INTRINSICS, n == 1) for i in range(n)]
         np.testing.assert_array_equal(got, expected)
+
+
+def test_a_sphere_cone_is_the_numpy_one_to_the_bit():
+    rng = np.random.default_rng(14)
+    in_front = 0
+    for _ in range(20000):
+        centre = rng.normal(0.0, 0.5, 3)
+        radius = rng.uniform(0.003, 0.2)
+        pose = _camera_pose(rng)
+        expected = reference.sphere_cone(centre, radius, pose, INTRINSICS)
+        got = projection._sphere_cone(centre, radius, pose, INTRINSICS)
+        assert got == expected or got is expected is None
+        in_front += expected is not None
+    assert 3000 < in_front < 17000
 
 
 def test_a_sphere_silhouette_is_the_numpy_one():
@@ -96,10 +112,10 @@ def test_a_cone_edge_pixel_is_kept_or_dropped_as_numpy_does():
         u, v = reference._pixel_box(lower, upper, WIDTH, HEIGHT)
         if len(u) == 0:
             continue
-        along = projection._rays(u, v, pose, INTRINSICS) @ axis
+        along = reference._rays(u, v, pose, INTRINSICS) @ axis
         cos_cone = along[rng.integers(len(u))]
         expected = along >= cos_cone
-        got = kernels.sphere_silhouette(*lower, *upper, axis, cos_cone, pose[:3, :3], *INTRINSICS, WIDTH, HEIGHT)
+        got = kernels.sphere_silhouette(*lower, *upper, *axis, cos_cone, pose[:3, :3], *INTRINSICS, WIDTH, HEIGHT)
         np.testing.assert_array_equal(got[0], u[expected])
         np.testing.assert_array_equal(got[1], v[expected])
 
@@ -179,17 +195,75 @@ def test_a_ray_grazing_a_link_hides_its_pixel_as_numpy_does(n_pixels):
         pose = _camera_pose(rng)
         u = rng.integers(0, WIDTH, n_pixels).astype(float)
         v = rng.integers(0, HEIGHT, n_pixels).astype(float)
-        rays = projection._rays(u, v, pose, INTRINSICS)
+        rays = reference._rays(u, v, pose, INTRINSICS)
         a = pose[:3, 3] + 0.3 * rays[0] + rng.normal(0.0, 0.02, 3)
         b = a + rng.normal(0.0, 0.05, 3)
         distance, _ = reference._ray_capsule_distance(pose[:3, 3], rays[:1], a[None], b[None], np.array([5.0]))
-        parts = ArmParts(starts=a[None], ends=b[None], radii=distance, link_boxes=projection._NEVER_CULLED[None],
+        parts = ArmParts(starts=a[None], ends=b[None], radii=distance, link_boxes=reference._NEVER_CULLED[None],
                          link_nearest=np.array([-np.inf]), palm_poses=np.empty((0, 4, 4)),
                          palm_half_sizes=np.empty((0, 3)), palm_boxes=np.empty((0, 4)), palm_nearest=np.empty(0))
         depth = np.full(n_pixels, 5.0)
         expected = reference.hidden(parts, u, v, depth, pose, INTRINSICS)
         assert expected[0]
         np.testing.assert_array_equal(parts.hidden(u, v, depth, pose, INTRINSICS), expected)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_point_segment_distance_is_the_numpy_one_to_the_bit(seed):
+    origin, _, a, b, _ = _capsule_cases(np.random.default_rng(seed))
+    expected = reference._point_segment_distances(origin, a, b)
+    got = [kernels._point_segment_distance(origin, a[i], b[i]) for i in range(len(a))]
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_arm_parts_and_their_bounds_are_the_numpy_ones():
+    """Views of two arms in random postures from cameras aimed near the
+    palm, from far off it and from between the links (parts beside,
+    behind and astride the camera plane, so culled, kept and unbounded)."""
+    rng = np.random.default_rng(12)
+    culled = unbounded = 0
+    for i in range(120):
+        arms = [(ArmOccluder(side, LINK_RADIUS["arm"], PALM_SIZE, (-PALM_SIZE[0] / 4, 0.0, 0.0)),
+                 HOME_POSTURE + rng.normal(0.0, 0.4, len(HOME_POSTURE))) for side in ("right", "left")]
+        segments, palm = arms[0][0].geometry(arms[0][1])
+        pose = camera_aimed_at(palm[:3, 3] + rng.normal(0.0, 0.1 if i % 2 else 0.5, 3))
+        if i % 3 == 0:   # the camera among the links
+            pose[:3, 3] = segments[rng.integers(len(segments))][0] + rng.normal(0.0, 0.05, 3)
+        expected = reference.arm_parts(arms, pose, INTRINSICS, WIDTH, HEIGHT)
+        got = ArmParts.of(arms, pose, INTRINSICS, WIDTH, HEIGHT)
+        for field in dc.fields(ArmParts):
+            np.testing.assert_array_equal(getattr(got, field.name), getattr(expected, field.name), field.name)
+            assert getattr(got, field.name).shape == getattr(expected, field.name).shape
+        culled += 2 * len(segments) + 2 - len(expected.radii) - len(expected.palm_nearest)
+        unbounded += int(np.isinf(expected.link_boxes).any(axis=1).sum())
+    assert culled > 100 and unbounded > 20
+
+
+def test_visible_blobs_are_the_numpy_ones():
+    """Overlapping discs, some at the same depth (the first listed wins),
+    some cut by the border, some wholly hidden or behind another."""
+    rng = np.random.default_rng(13)
+    overlaps = 0
+    for _ in range(300):
+        n = rng.integers(1, 6)
+        pixels = []
+        for _ in range(n):
+            centre, radius = rng.uniform([-10, -10], [WIDTH + 10, HEIGHT + 10]), rng.uniform(0.5, 25)
+            box_u, box_v = reference._pixel_box(centre - radius, centre + radius, WIDTH, HEIGHT)
+            inside = (box_u - centre[0])**2 + (box_v - centre[1])**2 <= radius**2
+            pixels.append((box_u[inside], box_v[inside]))
+        counts = np.array([len(u) for u, _ in pixels])
+        if counts.sum() == 0:
+            continue
+        u = np.concatenate([u for u, _ in pixels])
+        v = np.concatenate([v for _, v in pixels])
+        depth = np.repeat(rng.choice([0.3, 0.5, rng.uniform(0.2, 0.9)], n), counts)
+        hidden = rng.uniform(size=len(u)) < rng.choice([0.0, 0.3, 1.0])
+        expected = reference.visible_blobs(u, v, depth, counts, hidden, WIDTH, HEIGHT)
+        got = kernels.visible_blobs(u, v, depth, counts, hidden, WIDTH, HEIGHT)
+        assert [tuple(blob) for blob in zip(*got)] == expected
+        overlaps += len(np.unique(v * WIDTH + u)) < len(u)
+    assert overlaps > 15
 
 
 def test_no_part_in_view_hides_nothing_and_casts_no_ray():

@@ -1,5 +1,5 @@
-"""The paper's own detection (section II-D-3), without rendering (plain
-numpy).
+"""The paper's own detection (section II-D-3), without rendering (numpy,
+its per-pixel loops compiled in ``projection_kernels``).
 
 The paper projected the true entity centres into the image and kept those
 inside the field of view. Projection alone misses two things the rendered
@@ -30,6 +30,7 @@ centre).
 """
 
 import dataclasses as dc
+import math
 
 import numpy as np
 
@@ -57,18 +58,37 @@ def _sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
     cone tangent to the sphere (an ellipse off the optical axis, as in a
     render), tested over the pixel box that holds the ellipse
     (``projection_kernels.sphere_silhouette``)."""
-    uv, depth = _project(centre[None], camera_pose_world, intrinsics)
-    offset = centre - camera_pose_world[:3, 3]
-    distance = np.linalg.norm(offset)
-    if depth[0] <= radius or distance <= radius:
+    cone = _sphere_cone(centre, radius, camera_pose_world, intrinsics)
+    if cone is None:
         return np.empty(0), np.empty(0)
-    radius_px = intrinsics.fy * radius / np.sqrt(distance**2 - radius**2)
-    stretch = (distance / depth[0]) ** 2  # the ellipse's long axis
+    u, v, half, axis, cos_cone = cone
+    return kernels.sphere_silhouette(u - half, v - half, u + half, v + half, *axis, cos_cone,
+                                     np.asarray(camera_pose_world, float)[:3, :3],
+                                     *_camera_constants(intrinsics), width, height)
+
+
+def _sphere_cone(centre, radius, camera_pose_world, intrinsics):
+    """The projected centre (u, v) of a sphere in front of the camera, the
+    half side of the pixel box that holds its silhouette, and the cone
+    tangent to it (unit axis, world; cosine of its half angle); None for
+    a sphere not wholly in front. Scalar arithmetic: numpy's product of one
+    row with the rotation (a BLAS dot per column) sums each column in
+    order, as here, and numpy's ``**`` and ``sqrt`` of a scalar are libm's
+    ``pow`` and ``sqrt``, as Python's."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(camera_pose_world, float)[:3, :3].tolist()
+    d0, d1, d2 = (np.asarray(centre, float) - camera_pose_world[:3, 3]).tolist()
+    depth = (d0 * r02 + d1 * r12) + d2 * r22
+    distance = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    if depth <= radius or distance <= radius:
+        return None
+    fx, fy, cx, cy = _camera_constants(intrinsics)
+    u = fx * ((d0 * r00 + d1 * r10) + d2 * r20) / depth + cx
+    v = fy * ((d0 * r01 + d1 * r11) + d2 * r21) / depth + cy
+    radius_px = fy * radius / math.sqrt(distance**2 - radius**2)
+    stretch = (distance / depth) ** 2  # the ellipse's long axis
     half = radius_px * stretch + 1.0
-    cos_cone = np.sqrt(1.0 - (radius / distance) ** 2)
-    (u, v), = uv
-    return kernels.sphere_silhouette(u - half, v - half, u + half, v + half, offset / distance, cos_cone,
-                                     camera_pose_world[:3, :3], *_camera_constants(intrinsics), width, height)
+    cos_cone = math.sqrt(1.0 - (radius / distance) ** 2)
+    return u, v, half, (d0 / distance, d1 / distance, d2 / distance), cos_cone
 
 
 def _camera_constants(intrinsics):
@@ -127,49 +147,6 @@ def _hull_equations(points) -> np.ndarray:
     return np.column_stack([normals, -np.einsum("ij,ij->i", normals, corners)])
 
 
-def _rays(u, v, camera_pose_world, intrinsics):
-    """Unit world directions of the camera rays through pixels (u, v)."""
-    local = np.stack([(u - intrinsics.cx) / intrinsics.fx,
-                      (v - intrinsics.cy) / intrinsics.fy,
-                      np.ones_like(u)], axis=1)
-    rays = local @ np.asarray(camera_pose_world)[:3, :3].T
-    return rays / np.linalg.norm(rays, axis=1, keepdims=True)
-
-
-def _corner_boxes(corners_world, camera_pose_world, intrinsics):
-    """(N, 4) pixel boxes (u0, v0, u1, v1) that the projections of each of
-    N sets of corners ((N, M, 3)) span, with a pixel's margin; unbounded
-    for a set with a corner near or behind the camera (a part there is
-    never culled by its box)."""
-    n, m, _ = corners_world.shape
-    uv, depth = _project(corners_world.reshape(-1, 3), camera_pose_world,
-                         intrinsics)
-    uv, depth = uv.reshape(n, m, 2), depth.reshape(n, m)
-    boxes = np.concatenate([uv.min(axis=1) - 1.0, uv.max(axis=1) + 1.0],
-                           axis=1)
-    boxes[np.any(depth <= 1e-3, axis=1)] = _NEVER_CULLED
-    return boxes
-
-
-_NEVER_CULLED = np.array([-np.inf, -np.inf, np.inf, np.inf])
-
-
-def _capsule_corners(a, b, radius, camera_pose_world):
-    """(N, 16, 3): corners of the camera-axis-aligned cubes around each
-    capsule's end spheres; their projections' hull holds its image."""
-    offsets = radius * _CUBE @ np.asarray(camera_pose_world)[:3, :3].T
-    return np.concatenate([a[:, None] + offsets, b[:, None] + offsets],
-                          axis=1)
-
-
-def _point_segment_distances(point, a, b) -> np.ndarray:
-    """Distance from ``point`` to each segment a-b ((N, 3) ends)."""
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", point - a, d)
-                / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0.0, 1.0)
-    return np.linalg.norm(point - (a + t[:, None] * d), axis=1)
-
-
 @dc.dataclass(frozen=True)
 class ArmParts:
     """Arm links (capsules) and palms (boxes) as one image sees them,
@@ -191,37 +168,27 @@ class ArmParts:
            height) -> "ArmParts":
         """The parts of every (ArmOccluder, q_arm) in ``occluders`` that
         can appear in the image (those wholly outside the view are left
-        out)."""
-        origin = np.asarray(camera_pose_world)[:3, 3]
-        outside = _FrustumTest(camera_pose_world, intrinsics, width, height)
-        links, palms = [], []
-        for arm, q_arm in occluders:
-            segments, palm_pose = arm.geometry(q_arm)
-            a, b = np.array(segments).transpose(1, 0, 2)
-            keep = ~outside(np.stack([a, b], axis=1), arm.radius)
-            a, b = a[keep], b[keep]
-            links.append((a, b, np.full(len(a), arm.radius), _corner_boxes(
-                _capsule_corners(a, b, arm.radius, camera_pose_world),
-                camera_pose_world, intrinsics),
-                _point_segment_distances(origin, a, b) - arm.radius))
-            corners = palm_pose[:3, 3] + (
-                _CUBE * arm.half_palm) @ palm_pose[:3, :3].T
-            if not outside(corners[None], 0.0)[0]:
-                palms.append((palm_pose, arm.half_palm, _corner_boxes(
-                    corners[None], camera_pose_world, intrinsics)[0],
-                    np.linalg.norm(palm_pose[:3, 3] - origin)
-                    - np.linalg.norm(arm.half_palm)))
-        links = [np.concatenate(column) for column in zip(*links)] or [
-            np.empty((0, 3)), np.empty((0, 3)), np.empty(0),
-            np.empty((0, 4)), np.empty(0)]
-        palms = list(zip(*palms)) or [()] * 4
+        out), with their bounds (``projection_kernels.arm_part_bounds``)."""
+        if not occluders:
+            return _NO_PARTS
+        geometries = [(np.array(segments), palm) for segments, palm in
+                      (arm.geometry(q_arm) for arm, q_arm in occluders)]
+        starts = np.concatenate([segments[:, 0] for segments, _ in geometries])
+        ends = np.concatenate([segments[:, 1] for segments, _ in geometries])
+        radii = np.concatenate([np.full(len(segments), arm.radius) for (segments, _), (arm, _) in
+                                zip(geometries, occluders)])
+        palm_poses = np.array([palm for _, palm in geometries])
+        palm_half_sizes = np.array([arm.half_palm for arm, _ in occluders])
+        pose = np.asarray(camera_pose_world, float)
+        link_outside, link_boxes, link_nearest, palm_outside, palm_boxes, palm_nearest = kernels.arm_part_bounds(
+            starts, ends, radii, palm_poses, palm_half_sizes, _CUBE, pose[:3, 3], pose[:3, :3],
+            *_camera_constants(intrinsics), width, height)
+        links, palms = ~link_outside, ~palm_outside
         return ArmParts(
-            starts=links[0], ends=links[1], radii=links[2],
-            link_boxes=links[3], link_nearest=links[4],
-            palm_poses=np.reshape(palms[0], (-1, 4, 4)),
-            palm_half_sizes=np.reshape(palms[1], (-1, 3)),
-            palm_boxes=np.reshape(palms[2], (-1, 4)),
-            palm_nearest=np.asarray(palms[3], float))
+            starts=starts[links], ends=ends[links], radii=radii[links], link_boxes=link_boxes[links],
+            link_nearest=link_nearest[links], palm_poses=palm_poses[palms],
+            palm_half_sizes=palm_half_sizes[palms], palm_boxes=palm_boxes[palms],
+            palm_nearest=palm_nearest[palms])
 
     def hidden(self, u, v, depth, camera_pose_world, intrinsics):
         """Which pixels (u, v) of entities at ``depth`` (per pixel) a part
@@ -236,31 +203,11 @@ class ArmParts:
             self.palm_nearest)
 
 
-class _FrustumTest:
-    """Whether points, grown by a radius, lie wholly beyond one side of
-    the view: the image's four side planes through the camera centre (a
-    pixel beyond each edge) and the camera plane. A convex part whose
-    points all do is met by no pixel's ray."""
-
-    def __init__(self, camera_pose_world, intrinsics, width, height):
-        pose = np.asarray(camera_pose_world, float)
-        self._origin, self._rotation = pose[:3, 3], pose[:3, :3]
-        fx, fy, cx, cy = (intrinsics.fx, intrinsics.fy, intrinsics.cx,
-                          intrinsics.cy)
-        normals = np.array([[-fx, 0.0, -(cx + 1.0)],      # u < -1
-                            [fx, 0.0, -(width - cx)],     # u > width
-                            [0.0, -fy, -(cy + 1.0)],      # v < -1
-                            [0.0, fy, -(height - cy)],    # v > height
-                            [0.0, 0.0, -1.0]])            # behind
-        self._normals = normals / np.linalg.norm(normals, axis=1,
-                                                 keepdims=True)
-
-    def __call__(self, points_world, radius) -> np.ndarray:
-        """For (N, M, 3) sets of points: whether each set lies beyond one
-        plane by more than ``radius``."""
-        local = (points_world - self._origin) @ self._rotation
-        beyond = local @ self._normals.T > radius
-        return np.any(np.all(beyond, axis=1), axis=1)
+_NO_PARTS = ArmParts(
+    starts=np.empty((0, 3)), ends=np.empty((0, 3)), radii=np.empty(0), link_boxes=np.empty((0, 4)),
+    link_nearest=np.empty(0), palm_poses=np.empty((0, 4, 4)), palm_half_sizes=np.empty((0, 3)),
+    palm_boxes=np.empty((0, 4)), palm_nearest=np.empty(0))
+"""No arm in the scene."""
 
 
 class ArmOccluder:
@@ -289,17 +236,6 @@ class ArmOccluder:
         return segments, palm_box
 
 
-def _in_front(u, v, depth, width) -> np.ndarray:
-    """Whether each silhouette pixel (u, v) at ``depth`` is the nearest of
-    all the silhouettes that cover that pixel (ties: the first listed)."""
-    order = np.argsort(depth, kind="stable")
-    pixel = (v * width + u).astype(np.int64)[order]
-    _, first = np.unique(pixel, return_index=True)
-    front = np.zeros(len(u), bool)
-    front[order[first]] = True
-    return front
-
-
 def project_entities(*, camera_pose_world, intrinsics, width, height,
                      spheres=(), boxes=(), occluders=()) -> tuple:
     """Detections of the entities the camera at ``camera_pose_world``
@@ -322,22 +258,11 @@ def project_entities(*, camera_pose_world, intrinsics, width, height,
     v = np.concatenate([v for _, _, (_, v) in shapes])
     depth = np.repeat([np.linalg.norm(np.asarray(c, float) - origin)
                        for _, c, _ in shapes], counts)
-    seen = _in_front(u, v, depth, width) & ~ArmParts.of(
-        occluders, camera_pose_world, intrinsics, width, height).hidden(
+    hidden = ArmParts.of(occluders, camera_pose_world, intrinsics, width, height).hidden(
         u, v, depth, camera_pose_world, intrinsics)
-    detections = []
-    for (entity_id, _, _), u_entity, v_entity, seen_entity in zip(
-            shapes, *(np.split(a, np.cumsum(counts)[:-1])
-                      for a in (u, v, seen))):
-        u_seen, v_seen = u_entity[seen_entity], v_entity[seen_entity]
-        if len(u_seen) == 0:
-            continue
-        border = bool(np.any((u_seen == 0) | (v_seen == 0)
-                             | (u_seen == width - 1) | (v_seen == height - 1)))
-        detections.append(Detection(int(entity_id), int(len(u_seen)),
-                                    (float(u_seen.mean()), float(v_seen.mean())),
-                                    border))
-    return tuple(detections)
+    blobs = kernels.visible_blobs(u, v, depth, np.array(counts), hidden, width, height)
+    return tuple(Detection(int(entity_id), int(count), (float(u_mean), float(v_mean)), bool(border))
+                 for (entity_id, _, _), count, u_mean, v_mean, border in zip(shapes, *blobs) if count)
 
 
 def box_seen_whole(*, camera_pose_world, intrinsics, width, height, centre, size) -> bool:

@@ -1,16 +1,23 @@
-"""Compiled inner loops of the projection detector's arm test
-(``projection.ArmParts.hidden``).
+"""Compiled per-pixel loops of the projection detector: the silhouettes of
+spheres and boxes (``projection._sphere_pixels``, ``_box_pixels``) and the
+arm test (``projection.ArmParts.hidden``).
 
-Which silhouette pixels an arm hides is, per pixel, a few box tests and
-then a ray test against each link (a capsule) and palm (a box) it may
-meet. As numpy expressions that is a (pixels x parts) candidate matrix and
-a dozen passes over the candidate pairs; here each pixel is one loop over
-the parts. Every operation is the numpy expression's own, in the same
-order and in float64, with no fast-math flags, so the results are the same
-to the bit (``tests/test_projection_kernels.py`` checks each kernel
-against the numpy code it replaced, over random inputs and edge cases).
-The ray directions stay a numpy call (``projection._rays``): they are one
-matrix product, which numpy hands to BLAS.
+A silhouette is a pixel box's pixels tested one by one (a sphere's by its
+camera ray against the tangent cone, a box's against its hull's edges);
+which of them an arm hides is, per pixel, a few box tests and then a ray
+test against each link (a capsule) and palm (a box) it may meet. As numpy
+expressions these were a dozen passes over arrays of a few thousand pixels
+(or pixel-part pairs) each, with their temporaries; here each pixel is one
+loop. Every operation is the numpy expression's own, in the same order and
+in float64, with no fast-math flags, so the results are the same to the
+bit (``tests/test_projection_kernels.py`` checks each kernel against the
+numpy code it replaced, over random inputs and edge cases). Where the
+numpy code was a matrix product, numpy handed it to BLAS (OpenBLAS), which
+sums the three terms of each element in an order of its own and with fused
+multiply-adds, and by one kernel for a single row and another for more:
+``_gemm_dot``, ``_gemv_dot`` and ``_plain_dot`` are those sums, and the
+tests pin them against numpy's products, so a BLAS that sums otherwise
+fails them by name.
 """
 
 import math
@@ -59,8 +66,9 @@ def _plain_dot(x0, x1, x2, y0, y1, y2):
 @numba.njit(cache=True)
 def _camera_ray(u, v, rotation, fx, fy, cx, cy, single):
     """Unit world direction of the camera ray through pixel (u, v):
-    ``projection._rays``'s row for a call with one pixel (``single``) or
-    more, whose matrix products numpy hands to different BLAS kernels."""
+    the row of the numpy rays (``(x, y, 1) @ R^T``, normalised) of a call
+    with one pixel (``single``) or more, whose matrix products numpy hands
+    to different BLAS kernels."""
     x, y = (u - cx) / fx, (v - cy) / fy
     if single:
         r0 = _gemv_dot(x, y, 1.0, rotation[0, 0], rotation[0, 1], rotation[0, 2])
@@ -86,10 +94,10 @@ def _pixel_range(low, high, size):
 
 
 @numba.njit(cache=True)
-def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis, cos_cone, rotation, fx, fy, cx, cy, width,
-                      height):
+def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis_x, axis_y, axis_z, cos_cone, rotation, fx, fy, cx,
+                      cy, width, height):
     """Pixels (u, v) of the box [lower, upper] in the image whose camera
-    ray lies inside the cone about the unit ``axis`` of half-angle cosine
+    ray lies inside the cone about the unit axis (world) of half-angle cosine
     ``cos_cone``: a sphere's silhouette, as ``projection._sphere_pixels``
     computed it with numpy (rays of all the box's pixels, then one matrix
     product with the axis)."""
@@ -103,9 +111,9 @@ def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis, cos_cone, rotati
         for u in range(u0, u1 + 1):
             r0, r1, r2 = _camera_ray(float(u), float(v), rotation, fx, fy, cx, cy, single)
             if single:
-                along = _plain_dot(r0, r1, r2, axis[0], axis[1], axis[2])
+                along = _plain_dot(r0, r1, r2, axis_x, axis_y, axis_z)
             else:
-                along = _gemv_dot(r0, r1, r2, axis[0], axis[1], axis[2])
+                along = _gemv_dot(r0, r1, r2, axis_x, axis_y, axis_z)
             if along >= cos_cone:
                 u_out[n], v_out[n] = u, v
                 n += 1
@@ -230,7 +238,8 @@ def hidden_pixels(u, v, depth, origin, rotation, fx, fy, cx, cy, starts, ends, r
     its camera ray (from ``origin``, camera axes ``rotation``) meets a link
     or a palm nearer than the entity. Only the parts whose pixel box holds
     the pixel and that can be nearer are tested, and only the pixels some
-    part may hide cast a ray (``projection._rays`` of those pixels)."""
+    part may hide cast a ray (``_camera_ray``, as numpy computed the rays of
+    those pixels in one call)."""
     candidates = np.flatnonzero(may_be_hidden(u, v, depth, link_boxes, link_nearest, palm_boxes, palm_nearest))
     single = len(candidates) == 1
     palm_origins = np.empty((len(palm_nearest), 3))
@@ -257,3 +266,134 @@ def hidden_pixels(u, v, depth, origin, rotation, fx, fy, cx, cy, starts, ends, r
                     hidden[p] = True
                     break
     return hidden
+
+
+@numba.njit(cache=True)
+def _view_planes(fx, fy, cx, cy, width, height):
+    """(5, 3) unit normals, camera frame, of the planes through the camera
+    centre a pixel beyond each image edge (u < -1, u > width, v < -1,
+    v > height) and of the camera plane (behind): a point beyond one
+    (positive dot) is outside the view."""
+    planes = np.array([[-fx, 0.0, -(cx + 1.0)], [fx, 0.0, -(width - cx)], [0.0, -fy, -(cy + 1.0)],
+                       [0.0, fy, -(height - cy)], [0.0, 0.0, -1.0]])
+    for i in range(5):
+        norm = math.sqrt(_plain_dot(planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 0], planes[i, 1],
+                                    planes[i, 2]))
+        planes[i] /= norm
+    return planes
+
+
+@numba.njit(cache=True)
+def _corner_bounds(corners, origin, rotation, planes, margin, fx, fy, cx, cy):
+    """For a convex part's corners (M, 3) (world), grown by ``margin``:
+    whether they lie wholly beyond one view plane by more than the margin
+    (then no pixel's ray meets the part), and the pixel box (u0, v0, u1, v1)
+    their projections span, a pixel wider each side, unbounded where a
+    corner is near or behind the camera."""
+    beyond = np.ones(5, np.bool_)
+    box = np.array([np.inf, np.inf, -np.inf, -np.inf])
+    near_camera = False
+    for m in range(corners.shape[0]):
+        d0, d1, d2 = corners[m, 0] - origin[0], corners[m, 1] - origin[1], corners[m, 2] - origin[2]
+        x = _gemm_dot(d0, d1, d2, rotation[0, 0], rotation[1, 0], rotation[2, 0])
+        y = _gemm_dot(d0, d1, d2, rotation[0, 1], rotation[1, 1], rotation[2, 1])
+        z = _gemm_dot(d0, d1, d2, rotation[0, 2], rotation[1, 2], rotation[2, 2])
+        for i in range(5):
+            beyond[i] &= _gemm_dot(x, y, z, planes[i, 0], planes[i, 1], planes[i, 2]) > margin
+        if z <= 1e-3:
+            near_camera = True
+            continue
+        u, v = fx * x / z + cx, fy * y / z + cy
+        box[0], box[1] = min(box[0], u), min(box[1], v)
+        box[2], box[3] = max(box[2], u), max(box[3], v)
+    if near_camera:
+        box[:] = np.array([-np.inf, -np.inf, np.inf, np.inf])
+    else:
+        box[0], box[1], box[2], box[3] = box[0] - 1.0, box[1] - 1.0, box[2] + 1.0, box[3] + 1.0
+    return beyond.any(), box
+
+
+@numba.njit(cache=True)
+def arm_part_bounds(starts, ends, radii, palm_poses, palm_half_sizes, cube, origin, rotation, fx, fy, cx, cy, width,
+                    height):
+    """The culling bounds of links (capsules a-b of ``radii``) and palms
+    (boxes: 4 x 4 poses, half sizes) seen from a camera at ``origin`` with
+    axes ``rotation``: per part, whether it lies wholly outside the view,
+    its pixel box, and the nearest a camera ray can meet it (a link: the
+    distance to its segment less its radius; a palm: to its centre less
+    its half diagonal). A link's box spans the camera-axis-aligned cubes
+    (``cube``: the corners of [-1, 1]^3) about its end spheres, a palm's
+    its corners. ``projection.ArmParts.of``'s numpy arithmetic, sums as
+    numpy's BLAS made them."""
+    planes = _view_planes(fx, fy, cx, cy, width, height)
+    n_links, n_palms = len(radii), len(palm_half_sizes)
+    link_outside, link_boxes, link_nearest = np.zeros(n_links, np.bool_), np.empty((n_links, 4)), np.empty(n_links)
+    corners = np.empty((16, 3))
+    for c in range(n_links):
+        a, b, radius = starts[c], ends[c], radii[c]
+        link_outside[c], _ = _corner_bounds(np.stack((a, b)), origin, rotation, planes, radius, fx, fy, cx, cy)
+        for k in range(8):
+            s0, s1, s2 = radius * cube[k, 0], radius * cube[k, 1], radius * cube[k, 2]
+            for j in range(3):
+                offset = _gemm_dot(s0, s1, s2, rotation[j, 0], rotation[j, 1], rotation[j, 2])
+                corners[k, j], corners[8 + k, j] = a[j] + offset, b[j] + offset
+        _, link_boxes[c] = _corner_bounds(corners, origin, rotation, planes, 0.0, fx, fy, cx, cy)
+        link_nearest[c] = _point_segment_distance(origin, a, b) - radius
+    palm_outside, palm_boxes, palm_nearest = np.zeros(n_palms, np.bool_), np.empty((n_palms, 4)), np.empty(n_palms)
+    for p in range(n_palms):
+        pose, half = palm_poses[p], palm_half_sizes[p]
+        for k in range(8):
+            s0, s1, s2 = cube[k, 0] * half[0], cube[k, 1] * half[1], cube[k, 2] * half[2]
+            for j in range(3):
+                corners[k, j] = pose[j, 3] + _gemm_dot(s0, s1, s2, pose[j, 0], pose[j, 1], pose[j, 2])
+        palm_outside[p], palm_boxes[p] = _corner_bounds(corners[:8], origin, rotation, planes, 0.0, fx, fy, cx, cy)
+        w0, w1, w2 = pose[0, 3] - origin[0], pose[1, 3] - origin[1], pose[2, 3] - origin[2]
+        palm_nearest[p] = (math.sqrt(_plain_dot(w0, w1, w2, w0, w1, w2))
+                           - math.sqrt(_plain_dot(half[0], half[1], half[2], half[0], half[1], half[2])))
+    return link_outside, link_boxes, link_nearest, palm_outside, palm_boxes, palm_nearest
+
+
+@numba.njit(cache=True)
+def _point_segment_distance(point, a, b):
+    """Distance from ``point`` to the segment a-b, as numpy's
+    ``einsum``-based expression summed it."""
+    d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    w0, w1, w2 = point[0] - a[0], point[1] - a[1], point[2] - a[2]
+    t = _clip(_dot(w0, w1, w2, d0, d1, d2) / max(_dot(d0, d1, d2, d0, d1, d2), 1e-12), 0.0, 1.0)
+    c0, c1, c2 = point[0] - (a[0] + t * d0), point[1] - (a[1] + t * d1), point[2] - (a[2] + t * d2)
+    return math.sqrt(_plain_dot(c0, c1, c2, c0, c1, c2))
+
+
+@numba.njit(cache=True)
+def visible_blobs(u, v, depth, counts, hidden, width, height):
+    """Per entity (its ``counts[e]`` silhouette pixels (u, v) consecutive,
+    at ``depth`` per pixel): the number of its pixels seen, their mean u
+    and v, and whether one lies on the image border. A pixel is seen where
+    no part hides it and no silhouette nearer covers it (ties: the first
+    listed), as the numpy code's stable sort by depth found it; a blob's
+    pixels are whole numbers, so their sum is exact in any order and the
+    means are numpy's."""
+    u_min, v_min = int(u.min()), int(v.min())
+    span = int(u.max()) - u_min + 1
+    nearest = np.full(span * (int(v.max()) - v_min + 1), -1, np.int64)
+    for i in range(len(u)):
+        pixel = (int(v[i]) - v_min) * span + int(u[i]) - u_min
+        if nearest[pixel] < 0 or depth[i] < depth[nearest[pixel]]:
+            nearest[pixel] = i
+    n_entities = len(counts)
+    seen, u_mean, v_mean = np.zeros(n_entities, np.int64), np.zeros(n_entities), np.zeros(n_entities)
+    border = np.zeros(n_entities, np.bool_)
+    i = 0
+    for e in range(n_entities):
+        u_sum, v_sum = 0.0, 0.0
+        for _ in range(counts[e]):
+            pixel = (int(v[i]) - v_min) * span + int(u[i]) - u_min
+            if nearest[pixel] == i and not hidden[i]:
+                seen[e] += 1
+                u_sum += u[i]
+                v_sum += v[i]
+                border[e] |= (u[i] == 0) | (v[i] == 0) | (u[i] == width - 1) | (v[i] == height - 1)
+            i += 1
+        if seen[e]:
+            u_mean[e], v_mean[e] = u_sum / seen[e], v_sum / seen[e]
+    return seen, u_mean, v_mean, border
