@@ -287,6 +287,48 @@ def test_a_box_silhouette_is_the_one_qhull_gives():
     assert nonempty > 250
 
 
+def test_the_hull_equations_are_the_python_chains_to_the_bit():
+    """Random point sets, some with repeated points and points on an edge
+    (kept out of the hull's corners) or on a vertical line."""
+    rng = np.random.default_rng(15)
+    for i in range(2000):
+        points = rng.uniform(-50.0, 400.0, (rng.integers(3, 9), 2))
+        if i % 3 == 0:
+            points[1] = points[0]
+        if i % 4 == 0:
+            points[2] = 0.5 * (points[0] + points[-1])
+        if i % 5 == 0:
+            points[:2, 0] = points[2, 0]
+        np.testing.assert_array_equal(kernels.hull_equations(points), reference._hull_equations(points))
+
+
+def test_a_box_corners_pixels_are_the_numpy_ones_to_the_bit():
+    rng = np.random.default_rng(17)
+    behind = 0
+    for _ in range(1000):
+        centre, size, pose = rng.normal(0.0, 0.4, 3), rng.uniform(0.02, 0.3, 3), _camera_pose(rng)
+        uv, depth = projection._project(reference._box_corners(centre, size), pose, INTRINSICS)
+        got, in_front = kernels.box_corner_pixels(centre, size, projection._CUBE, pose[:3, 3], pose[:3, :3],
+                                                  *INTRINSICS)
+        np.testing.assert_array_equal(got, uv)
+        assert in_front == (not np.any(depth <= 1e-3))
+        behind += not in_front
+    assert 100 < behind < 900
+
+
+@pytest.mark.parametrize("spread", [0.05, 0.3])
+def test_a_box_silhouette_is_the_numpy_ones_to_the_pixel(spread):
+    rng = np.random.default_rng(16)
+    for _ in range(400):
+        centre = np.array([rng.uniform(0.1, 0.5), rng.uniform(-0.3, 0.3), rng.uniform(-0.15, 0.1)])
+        size = rng.uniform(0.02, 0.2, 3)
+        pose = camera_aimed_at(centre + rng.normal(0.0, spread, 3))
+        expected = reference.box_pixels_by_chain(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
+        got = projection._box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
+        np.testing.assert_array_equal(got[0], expected[0])
+        np.testing.assert_array_equal(got[1], expected[1])
+
+
 def test_a_box_cut_by_the_image_border_keeps_the_pixels_inside():
     rng = np.random.default_rng(8)
     cut = 0

@@ -102,49 +102,13 @@ _CUBE = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1)
 """The corners of the cube [-1, 1]^3."""
 
 
-def _box_corners(centre, size):
-    return np.asarray(centre, float) + 0.5 * _CUBE * np.asarray(size, float)
-
-
 def _box_pixels(centre, size, camera_pose_world, intrinsics, width,
                 height):
     """Pixels of an axis-aligned box's silhouette (the convex hull of its
-    projected corners; ``projection_kernels.hull_silhouette``)."""
-    uv, depth = _project(_box_corners(centre, size), camera_pose_world,
-                         intrinsics)
-    if np.any(depth <= 1e-3):
-        return np.empty(0), np.empty(0)
-    (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
-    if u1 < 0 or v1 < 0 or u0 > width - 1 or v0 > height - 1:   # wholly outside the image
-        return np.empty(0), np.empty(0)
-    return kernels.hull_silhouette(u0, v0, u1, v1, _hull_equations(uv), width, height)
-
-
-def _cross(o, a, b) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
-def _hull_equations(points) -> np.ndarray:
-    """(E, 3) edges (n_u, n_v, offset) of the convex hull of a few 2-D
-    points, n the outward unit normal: a point x is inside where
-    n . x + offset <= 0 (the form of ``scipy.spatial.ConvexHull``'s
-    ``equations``). Andrew's monotone chain: for the eight corners of a box
-    a few Python steps, against a Qhull call's hundreds of microseconds."""
-    ordered = sorted(set(map(tuple, np.asarray(points, float).tolist())))
-    lower, upper = [], []
-    for point in ordered:
-        while len(lower) >= 2 and _cross(lower[-2], lower[-1], point) <= 0:
-            lower.pop()
-        lower.append(point)
-    for point in reversed(ordered):
-        while len(upper) >= 2 and _cross(upper[-2], upper[-1], point) <= 0:
-            upper.pop()
-        upper.append(point)
-    corners = np.array(lower[:-1] + upper[:-1])      # counter-clockwise
-    edges = np.roll(corners, -1, axis=0) - corners
-    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.column_stack([normals, -np.einsum("ij,ij->i", normals, corners)])
+    projected corners; ``projection_kernels.box_silhouette``)."""
+    pose = np.asarray(camera_pose_world, float)
+    return kernels.box_silhouette(np.asarray(centre, float), np.asarray(size, float), _CUBE, pose[:3, 3],
+                                  pose[:3, :3], *_camera_constants(intrinsics), width, height)
 
 
 @dc.dataclass(frozen=True)

@@ -397,3 +397,92 @@ def visible_blobs(u, v, depth, counts, hidden, width, height):
         if seen[e]:
             u_mean[e], v_mean[e] = u_sum / seen[e], v_sum / seen[e]
     return seen, u_mean, v_mean, border
+
+
+@numba.njit(cache=True)
+def _cross(o_u, o_v, a_u, a_v, b_u, b_v):
+    """z of (a - o) x (b - o): positive where o, a, b turn counter-clockwise."""
+    return (a_u - o_u) * (b_v - o_v) - (a_v - o_v) * (b_u - o_u)
+
+
+@numba.njit(cache=True)
+def _half_hull(points, order, step):
+    """One chain of Andrew's monotone chain over the sorted ``points``
+    ((N, 2), visited in ``order`` of ``step`` +1 or -1): the indices of its
+    corners, its last point included."""
+    chain = np.empty(len(points), np.int64)
+    n = 0
+    for i in order[::step]:
+        while n >= 2 and _cross(points[chain[n - 2], 0], points[chain[n - 2], 1], points[chain[n - 1], 0],
+                                points[chain[n - 1], 1], points[i, 0], points[i, 1]) <= 0:
+            n -= 1
+        chain[n] = i
+        n += 1
+    return chain[:n]
+
+
+@numba.njit(cache=True)
+def hull_equations(points):
+    """(E, 3) edges (n_u, n_v, offset) of the convex hull of a few 2-D
+    points, n the outward unit normal: a point x is inside where
+    n . x + offset <= 0 (the form of ``scipy.spatial.ConvexHull``'s
+    ``equations``), by Andrew's monotone chain over the distinct points in
+    lexicographic order, counter-clockwise, as the numpy code had it."""
+    order = np.empty(len(points), np.int64)
+    n = 0
+    for i in range(len(points)):                     # insertion sort, duplicates dropped
+        j = n
+        while j > 0 and (points[order[j - 1], 0] > points[i, 0]
+                         or (points[order[j - 1], 0] == points[i, 0] and points[order[j - 1], 1] > points[i, 1])):
+            j -= 1
+        if j > 0 and points[order[j - 1], 0] == points[i, 0] and points[order[j - 1], 1] == points[i, 1]:
+            continue
+        order[j + 1:n + 1] = order[j:n].copy()
+        order[j] = i
+        n += 1
+    order = order[:n]
+    lower, upper = _half_hull(points, order, 1), _half_hull(points, order, -1)
+    corners = np.concatenate((lower[:-1], upper[:-1]))
+    equations = np.empty((len(corners), 3))
+    for e in range(len(corners)):
+        c_u, c_v = points[corners[e], 0], points[corners[e], 1]
+        following = corners[(e + 1) % len(corners)]
+        n_u, n_v = points[following, 1] - c_v, -(points[following, 0] - c_u)
+        norm = math.sqrt(n_u * n_u + n_v * n_v)
+        n_u, n_v = n_u / norm, n_v / norm
+        equations[e, 0], equations[e, 1], equations[e, 2] = n_u, n_v, -(n_u * c_u + n_v * c_v)
+    return equations
+
+
+@numba.njit(cache=True, error_model="numpy")
+def box_corner_pixels(centre, size, cube, origin, rotation, fx, fy, cx, cy):
+    """(8, 2) pixels (u, v) of an axis-aligned box's corners (centre,
+    size: extent; ``cube``: the corners of [-1, 1]^3) and whether all lie
+    in front of the camera (depth over 1 mm): ``projection._project`` of
+    them, one BLAS matrix product (a corner in the camera plane: inf or
+    NaN, as numpy's division gives)."""
+    uv = np.empty((len(cube), 2))
+    in_front = True
+    for k in range(len(cube)):
+        d0 = (centre[0] + 0.5 * cube[k, 0] * size[0]) - origin[0]
+        d1 = (centre[1] + 0.5 * cube[k, 1] * size[1]) - origin[1]
+        d2 = (centre[2] + 0.5 * cube[k, 2] * size[2]) - origin[2]
+        depth = _gemm_dot(d0, d1, d2, rotation[0, 2], rotation[1, 2], rotation[2, 2])
+        in_front &= depth > 1e-3
+        uv[k, 0] = fx * _gemm_dot(d0, d1, d2, rotation[0, 0], rotation[1, 0], rotation[2, 0]) / depth + cx
+        uv[k, 1] = fy * _gemm_dot(d0, d1, d2, rotation[0, 1], rotation[1, 1], rotation[2, 1]) / depth + cy
+    return uv, in_front
+
+
+@numba.njit(cache=True)
+def box_silhouette(centre, size, cube, origin, rotation, fx, fy, cx, cy, width, height):
+    """Pixels (u, v) of an axis-aligned box's silhouette: the convex hull
+    of its projected corners (``box_corner_pixels``), none where a corner
+    is near or behind the camera."""
+    uv, in_front = box_corner_pixels(centre, size, cube, origin, rotation, fx, fy, cx, cy)
+    if not in_front:
+        return np.empty(0), np.empty(0)
+    lower_u, lower_v, upper_u, upper_v = uv[:, 0].min(), uv[:, 1].min(), uv[:, 0].max(), uv[:, 1].max()
+    if upper_u < 0 or upper_v < 0 or lower_u > width - 1 or lower_v > height - 1:   # wholly outside the image
+        return np.empty(0), np.empty(0)
+    return hull_silhouette(lower_u, lower_v, upper_u, upper_v, hull_equations(uv), width, height)
