@@ -6,7 +6,20 @@ import numpy as np
 
 from gazedrake.perception import projection
 from gazedrake.perception import projection_kernels as kernels
-from gazedrake.perception.projection import _CUBE, _project
+from gazedrake.perception.projection import _CUBE
+
+
+def _project(points_world, camera_pose_world, intrinsics):
+    """(N, 3) world points -> (N, 2) pixels and (N,) depths along the
+    optical axis."""
+    pose = np.asarray(camera_pose_world, float)
+    local = (np.asarray(points_world, float) - pose[:3, 3]) @ pose[:3, :3]
+    depth = local[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.stack([intrinsics.fx * local[:, 0] / depth + intrinsics.cx,
+                       intrinsics.fy * local[:, 1] / depth + intrinsics.cy],
+                      axis=1)
+    return uv, depth
 
 
 def _rays(u, v, camera_pose_world, intrinsics):
@@ -96,8 +109,6 @@ def _pixel_box(lower_uv, upper_uv, width, height):
 def sphere_cone(centre, radius, camera_pose_world, intrinsics):
     """``projection._sphere_cone`` in numpy: projected centre, pixel box
     half side, cone axis and cosine (None: not wholly in front)."""
-    from gazedrake.perception.projection import _project
-
     uv, depth = _project(centre[None], camera_pose_world, intrinsics)
     offset = centre - camera_pose_world[:3, 3]
     distance = np.linalg.norm(offset)

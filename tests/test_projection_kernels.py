@@ -307,7 +307,7 @@ def test_a_box_corners_pixels_are_the_numpy_ones_to_the_bit():
     behind = 0
     for _ in range(1000):
         centre, size, pose = rng.normal(0.0, 0.4, 3), rng.uniform(0.02, 0.3, 3), _camera_pose(rng)
-        uv, depth = projection._project(reference._box_corners(centre, size), pose, INTRINSICS)
+        uv, depth = reference._project(reference._box_corners(centre, size), pose, INTRINSICS)
         got, in_front = kernels.box_corner_pixels(centre, size, projection._CUBE, pose[:3, 3], pose[:3, :3],
                                                   *INTRINSICS)
         np.testing.assert_array_equal(got, uv)

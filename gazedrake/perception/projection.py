@@ -39,19 +39,6 @@ from gazedrake.perception.detection import Detection
 from gazedrake.robot import icub_kinematics as ik
 
 
-def _project(points_world, camera_pose_world, intrinsics):
-    """(N, 3) world points -> (N, 2) pixels and (N,) depths along the
-    optical axis."""
-    pose = np.asarray(camera_pose_world, float)
-    local = (np.asarray(points_world, float) - pose[:3, 3]) @ pose[:3, :3]
-    depth = local[:, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uv = np.stack([intrinsics.fx * local[:, 0] / depth + intrinsics.cx,
-                       intrinsics.fy * local[:, 1] / depth + intrinsics.cy],
-                      axis=1)
-    return uv, depth
-
-
 def _sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
                    height):
     """Pixels of a sphere's silhouette: those whose ray lies inside the

@@ -85,7 +85,8 @@ def _camera_ray(u, v, rotation, fx, fy, cx, cy, single):
 @numba.njit(cache=True)
 def _pixel_range(low, high, size):
     """First and last pixel centre in [low, high] and in [0, size - 1]
-    (``projection._pixel_box`` along one axis; first > last where none)."""
+    (the numpy code's ceil and floor, clipped, along one axis; first >
+    last where none)."""
     first = max(math.ceil(low), 0.0)
     last = min(math.floor(high), size - 1.0)
     if last < first:
@@ -98,9 +99,9 @@ def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis_x, axis_y, axis_z
                       cy, width, height):
     """Pixels (u, v) of the box [lower, upper] in the image whose camera
     ray lies inside the cone about the unit axis (world) of half-angle cosine
-    ``cos_cone``: a sphere's silhouette, as ``projection._sphere_pixels``
-    computed it with numpy (rays of all the box's pixels, then one matrix
-    product with the axis)."""
+    ``cos_cone``: a sphere's silhouette, as the numpy code computed it
+    (``projection_reference.sphere_pixels``: rays of all the box's pixels,
+    then one matrix product with the axis)."""
     u0, u1 = _pixel_range(lower_u, upper_u, width)
     v0, v1 = _pixel_range(lower_v, upper_v, height)
     n_box = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
@@ -124,8 +125,8 @@ def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis_x, axis_y, axis_z
 def hull_silhouette(lower_u, lower_v, upper_u, upper_v, equations, width, height):
     """Pixels (u, v) of the box [lower, upper] in the image inside the
     convex polygon of edges ``equations`` (rows n_u, n_v, offset: inside
-    where n . x + offset <= 1e-9), as ``projection._box_pixels`` tested them
-    with numpy."""
+    where n . x + offset <= 1e-9), as the numpy code tested them
+    (``projection_reference.box_pixels``)."""
     u0, u1 = _pixel_range(lower_u, upper_u, width)
     v0, v1 = _pixel_range(lower_v, upper_v, height)
     n_box = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
@@ -193,7 +194,8 @@ def _dot(x0, x1, x2, y0, y1, y2):
 def ray_capsule_distance(origin, ray, a, b, max_range):
     """Smallest distance between the ray from ``origin`` (up to
     ``max_range``) and the segment a-b, with the ray parameter there:
-    ``projection._ray_capsule_distance`` for one pair. The vectors are
+    the numpy ``_ray_capsule_distance`` (``tests/projection_reference``)
+    for one pair. The vectors are
     kept as scalar components: this runs for every candidate (pixel, link)
     pair, and temporary arrays would be allocated for each."""
     d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
@@ -212,7 +214,8 @@ def ray_capsule_distance(origin, ray, a, b, max_range):
 @numba.njit(cache=True, error_model="numpy")
 def ray_box_entry(local_origin, ray, rotation, half_size):
     """Entry distance of the ray into an oriented box, +inf where it misses:
-    ``projection._ray_box_hit`` for one pair. ``local_origin`` is the ray's
+    the numpy ``_ray_box_hit`` (``tests/projection_reference``) for one
+    pair. ``local_origin`` is the ray's
     origin in the box frame; NaNs of a ray parallel to a face are skipped
     as ``np.nanmax``/``np.nanmin`` skip them."""
     near, far = np.nan, np.nan
@@ -458,8 +461,8 @@ def hull_equations(points):
 def box_corner_pixels(centre, size, cube, origin, rotation, fx, fy, cx, cy):
     """(8, 2) pixels (u, v) of an axis-aligned box's corners (centre,
     size: extent; ``cube``: the corners of [-1, 1]^3) and whether all lie
-    in front of the camera (depth over 1 mm): ``projection._project`` of
-    them, one BLAS matrix product (a corner in the camera plane: inf or
+    in front of the camera (depth over 1 mm), projected as the numpy code
+    did, ``(corners - origin) @ rotation`` one BLAS matrix product (a corner in the camera plane: inf or
     NaN, as numpy's division gives)."""
     uv = np.empty((len(cube), 2))
     in_front = True
