@@ -4,15 +4,61 @@
 A reward decision looks up the model cell of every (candidate fixation,
 particle) pair, about 10 x 500 per entity. The five features of a pair
 separate into the gaze's direction and the entity's, so the lookup needs
-C + P directions (numpy) and one loop over the C x P pairs that bins them
-(here). No fast-math flags: every operation is the numpy expression's
-own, in float64, so the cells are those of ``ObservationModel.cell_index``
-(``tests/test_observation_model.py`` checks it, edge cases included).
-Compiled once and cached on disk (``cache=True``).
+C + P directions and one loop over the C x P pairs that bins them, both
+here (``point_pair_cells``). No fast-math flags: every operation is the
+numpy expression's own, in float64, so the cells are those of
+``ObservationModel.cell_index`` (``tests/test_observation_model.py``
+checks it, edge cases included; ``tests/test_cell_kernels.py`` pins the
+directions against the numpy expressions they replaced). Compiled once and
+cached on disk (``cache=True``).
 """
+
+import math
 
 import numba
 import numpy as np
+
+
+@numba.njit(cache=True)
+def _directions(eye, points, theta, phi, r):
+    """Azimuth, elevation and distance of each point (N, 3) from ``eye``
+    into ``theta``, ``phi``, ``r`` (N,): ``spherical_features``' theta_o,
+    phi_o and r_o against a level gaze straight ahead (theta_g = phi_g =
+    0), with the same operations."""
+    for i in range(points.shape[0]):
+        ox = points[i, 0] - eye[0]
+        oy = points[i, 1] - eye[1]
+        oz = points[i, 2] - eye[2]
+        horizontal = math.sqrt(ox * ox + oy * oy)
+        theta[i] = math.atan2(oy, ox)
+        phi[i] = math.atan2(oz, horizontal)
+        r[i] = math.sqrt(horizontal * horizontal + oz * oz)
+
+
+@numba.njit(cache=True)
+def _all_finite(values):
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def point_pair_cells(eye, fixations, positions, interior_edges, edge_offsets, strides):
+    """Flat model cell (C, P) of every (fixation (C, 3), entity position (P, 3))
+    pair seen from ``eye``: the directions of both from the eye
+    (``_directions``), binned by ``pair_cells``. A feature that is not
+    finite (a point at infinity, or a NaN) is a ValueError."""
+    n_gaze, n_entity = fixations.shape[0], positions.shape[0]
+    gaze_theta, gaze_phi, gaze_r = np.empty(n_gaze), np.empty(n_gaze), np.empty(n_gaze)
+    entity_theta, entity_phi, entity_r = np.empty(n_entity), np.empty(n_entity), np.empty(n_entity)
+    _directions(eye, fixations, gaze_theta, gaze_phi, gaze_r)
+    _directions(eye, positions, entity_theta, entity_phi, entity_r)
+    if not (_all_finite(gaze_theta) and _all_finite(gaze_phi) and _all_finite(entity_theta)
+            and _all_finite(entity_phi) and _all_finite(entity_r)):
+        raise ValueError("features must be finite")
+    return pair_cells(gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r, interior_edges, edge_offsets,
+                      strides)
 
 
 @numba.njit(cache=True)

@@ -18,11 +18,11 @@ World frame: x forward, y left, z up.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-_FALLBACK_RIGHT = np.array([0.0, -1.0, 0.0])
-"""Image x for a gaze straight up or down, where "horizontal" is undefined:
-the robot's right, the image x of a forward gaze."""
+from gazedrake.perception import view_kernels
 
 
 def horizontal_fov_deg(fov_y_deg: float, aspect: float) -> float:
@@ -35,21 +35,29 @@ def camera_axes(eye_position: np.ndarray, fixations: np.ndarray) -> np.ndarray:
     """Rows x, y, z of the camera frame for each fixation, shape (C, 3, 3).
 
     ``fixations`` (C, 3) or (3,); every fixation must differ from the eye.
+    A gaze straight up or down, where "horizontal" is undefined, takes the
+    robot's right (the image x of a forward gaze) as image x.
     """
-    eye = np.asarray(eye_position, dtype=float).reshape(3)
-    forward = np.atleast_2d(np.asarray(fixations, dtype=float)) - eye
-    length = np.linalg.norm(forward, axis=1, keepdims=True)
-    if np.any(length <= 1e-12):
+    eye = np.ascontiguousarray(eye_position, dtype=float).reshape(3)
+    fixations = np.ascontiguousarray(np.atleast_2d(np.asarray(fixations, dtype=float)))
+    axes = np.empty((fixations.shape[0], 3, 3))
+    if not view_kernels.camera_axes(eye, fixations, axes):
         raise ValueError("a fixation point coincides with the eye")
-    z = forward / length
-    right = np.column_stack([z[:, 1], -z[:, 0], np.zeros(len(z))])  # z x up
-    right_length = np.hypot(z[:, 0], z[:, 1])[:, None]
-    vertical = right_length[:, 0] <= 1e-9
-    right[vertical] = _FALLBACK_RIGHT
-    right_length[vertical] = 1.0
-    x = right / right_length
-    y = np.column_stack([-z[:, 2] * x[:, 1], z[:, 2] * x[:, 0], z[:, 0] * x[:, 1] - z[:, 1] * x[:, 0]])  # z x x
-    return np.stack([x, y, z], axis=1)
+    return axes
+
+
+@functools.lru_cache(maxsize=16)
+def _view_bounds(fov_y_deg: float, aspect: float, radius: float) -> tuple[float, float, float, float]:
+    """tan(hfov / 2), tan(vfov / 2) and the margins radius * hypot(1, tan) by
+    which a sphere's centre keeps inside the horizontal and vertical bounds
+    when the sphere is wholly in view (0 without a radius)."""
+    if not 0.0 < fov_y_deg < 180.0 or aspect <= 0.0:
+        raise ValueError("need 0 < fov_y_deg < 180 and aspect > 0")
+    tan_y = np.tan(np.radians(fov_y_deg) / 2.0)
+    tan_x = aspect * tan_y
+    if radius > 0.0:
+        return float(tan_x), float(tan_y), float(radius * np.hypot(1.0, tan_x)), float(radius * np.hypot(1.0, tan_y))
+    return float(tan_x), float(tan_y), 0.0, 0.0
 
 
 def in_field_of_view(
@@ -67,18 +75,13 @@ def in_field_of_view(
     With ``radius`` > 0, whether a sphere of that radius about each point
     lies wholly inside the view (its centre at least ``radius`` from each
     side plane of the view's pyramid): an object there is seen whole.
+    One compiled loop over the pairs (``view_kernels.in_view``).
     """
-    if not 0.0 < fov_y_deg < 180.0 or aspect <= 0.0:
-        raise ValueError("need 0 < fov_y_deg < 180 and aspect > 0")
+    tan_x, tan_y, margin_x, margin_y = _view_bounds(fov_y_deg, aspect, radius)
     single = np.ndim(fixation) == 1
-    eye = np.asarray(eye_position, dtype=float).reshape(3)
+    eye = np.ascontiguousarray(eye_position, dtype=float).reshape(3)
     axes = camera_axes(eye, fixation)
-    directions = np.atleast_2d(np.asarray(points, dtype=float)) - eye
-    x, y, z = np.einsum("cij,nj->icn", axes, directions)
-    tan_y = np.tan(np.radians(fov_y_deg) / 2.0)
-    tan_x = aspect * tan_y
-    inside = (z > 0.0) & (np.abs(x) <= tan_x * z) & (np.abs(y) <= tan_y * z)
-    if radius > 0.0:
-        inside &= ((np.abs(x) <= tan_x * z - radius * np.hypot(1.0, tan_x))
-                   & (np.abs(y) <= tan_y * z - radius * np.hypot(1.0, tan_y)))
+    points = np.ascontiguousarray(np.atleast_2d(np.asarray(points, dtype=float)))
+    inside = np.empty((axes.shape[0], points.shape[0]), dtype=bool)
+    view_kernels.in_view(eye, axes, points, tan_x, tan_y, margin_x, margin_y, inside)
     return inside[0] if single else inside

@@ -150,17 +150,6 @@ def _feature_columns(eye_position, fixation_points, entity_positions) -> tuple[n
     return tuple(np.broadcast_arrays(theta_g, phi_g, theta_o, phi_o, r_o))
 
 
-def _directions(eye: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Azimuth, elevation and distance (N,) of ``points`` (N, 3) from ``eye``:
-    ``spherical_features``' theta_o, phi_o and r_o against a level gaze
-    straight ahead (theta_g = phi_g = 0), with the same operations, so the
-    same bits."""
-    ox, oy, oz = (np.atleast_2d(points) - eye).T
-    with np.errstate(over="ignore", invalid="ignore"):
-        horizontal = np.sqrt(ox * ox + oy * oy)
-        return np.arctan2(oy, ox), np.arctan2(oz, horizontal), np.sqrt(horizontal * horizontal + oz * oz)
-
-
 def spherical_features(
     eye_position: np.ndarray, fixation_points: np.ndarray, entity_positions: np.ndarray
 ) -> np.ndarray:
@@ -443,17 +432,14 @@ class ObservationModel:
         being the wrapped difference of the entity's and the gaze's azimuths
         and phi_o the difference of their elevations (``spherical_features``).
         Azimuth and elevation come from ``spherical_features`` against a
-        level gaze straight ahead, whose theta_g = phi_g = 0
-        (``_directions``); the C x P binning is one compiled loop
-        (``cell_kernels.pair_cells``).
+        level gaze straight ahead, whose theta_g = phi_g = 0; directions and
+        the C x P binning are one compiled call
+        (``cell_kernels.point_pair_cells``).
         """
-        gaze_theta, gaze_phi, _ = _directions(self.eye_position, fixations)
-        entity_theta, entity_phi, entity_r = _directions(self.eye_position, positions)
-        if not all(np.all(np.isfinite(a)) for a in (gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r)):
-            raise ValueError("features must be finite")
         interior, offsets, strides = self._packed_edges
-        return cell_kernels.pair_cells(gaze_theta, gaze_phi, entity_theta, entity_phi, entity_r,
-                                       interior, offsets, strides)
+        return cell_kernels.point_pair_cells(
+            self.eye_position, np.ascontiguousarray(np.atleast_2d(np.asarray(fixations, dtype=float))),
+            np.ascontiguousarray(np.atleast_2d(np.asarray(positions, dtype=float))), interior, offsets, strides)
 
     @functools.cached_property
     def _packed_edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
