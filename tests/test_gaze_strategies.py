@@ -29,6 +29,7 @@ from gazedrake.messages import ArmOutlook
 from gazedrake.perception.field_of_view import in_field_of_view
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.perception.triangulation import pose_keys
 from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
 
 EYE = np.array([0.063, -0.034, 0.341])
@@ -376,3 +377,26 @@ def test_the_reward_choice_is_the_look_with_the_largest_expected_gain(q):
     assert (choice.values["arm"], choice.values["candidate"]) == (side, candidate)
     np.testing.assert_array_equal(choice.point, candidates[candidate])
     assert choice.values[f"{side}_gain"] == pytest.approx(gains[ranked[0]], abs=0.02)
+
+
+def test_the_problem_stacks_each_belief_position_bit_for_bit(q, model):
+    problem = _two_graspers(q, model, 0.01, 0.02)
+    assert problem.entity_points.tobytes() == np.array([b.position3 for b in problem.beliefs]).tobytes()
+
+
+def test_repeat_weights_of_every_candidate_are_those_of_any_subset(q, model):
+    """The problem computes each entity's repeat weights once, at every candidate; a subset of
+    candidates (the ones that see it) takes its rows, the values ``gaze_values`` gives the subset."""
+    belief = _belief(2, (0.4, -0.2), 0.01)
+    fixations = np.vstack([belief.position3, SEARCH])
+    keys = pose_keys(fixations[:2])
+    seen = EntityBelief(2, "object", OBJECT_Z, belief.particles, belief.weights, 0.0, 0.0,
+                        pose_sightings=((int(keys[0]), 3), (int(keys[1]), 1)))
+    shared = ObservationModel(model.bin_edges, model.means, model.covs, model.counts, EYE,
+                              shared_fractions=np.linspace(0.1, 0.7, model.n_cells))
+    problem = _problem(q, shared, [ArmOutlook("right", TO_GRASP, 2)], [seen])
+    weights = problem.repeat_weights(2)
+    assert weights[0] < 1.0 and weights[1] < 1.0 and np.all(weights[2:] == 1.0)
+    for subset in ([0], [1, 3], [2, 3], [0, 1, 2, 3]):
+        expected = gv.repeat_weights(seen, problem.candidates[subset], shared)
+        assert weights[subset].tobytes() == expected.tobytes()

@@ -156,8 +156,10 @@ class GazeProblem:
 
     @functools.cached_property
     def entity_points(self) -> np.ndarray:
-        """Belief means with heights, (B, 3)."""
-        return np.array([b.position3 for b in self.beliefs]).reshape(-1, 3)
+        """Belief means with heights, (B, 3): each belief's ``position3``."""
+        if not self.beliefs:
+            return np.empty((0, 3))
+        return np.column_stack([np.array([b.mean for b in self.beliefs]), [b.height for b in self.beliefs]])
 
     @functools.cached_property
     def candidates(self) -> np.ndarray:
@@ -184,6 +186,19 @@ class GazeProblem:
     def sees(self, entity_id: int) -> np.ndarray:
         """(C,): which candidates see ``entity_id``."""
         return self.entity_in_view[:, self.entity_ids == entity_id].any(axis=1)
+
+    def repeat_weights(self, entity_id: int) -> np.ndarray:
+        """(C,): ``gaze_values.repeat_weights`` of ``entity_id``'s belief at every
+        candidate, computed once per entity (elementwise, so a subset of
+        candidates takes its rows)."""
+        if entity_id not in self._repeat_weights:
+            self._repeat_weights[entity_id] = gv.repeat_weights(self.belief(entity_id), self.candidates, self.model)
+        return self._repeat_weights[entity_id]
+
+    @functools.cached_property
+    def _repeat_weights(self) -> dict[int, np.ndarray]:
+        """Entity id -> its ``repeat_weights``, filled as they are asked for."""
+        return {}
 
     @functools.cached_property
     def cells_in_view(self) -> dict[str, np.ndarray]:

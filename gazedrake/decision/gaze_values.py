@@ -177,7 +177,9 @@ def imaginary_observations(
 
 def _particle_cells(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
     """Model cell (C, P) of every (fixation, particle at the belief's height)."""
-    positions = np.column_stack([belief.particles, np.full(belief.particles.shape[0], belief.height)])
+    positions = np.empty((belief.particles.shape[0], 3))
+    positions[:, :2] = belief.particles
+    positions[:, 2] = belief.height
     return model.pair_cells(fixations, positions)
 
 
@@ -187,7 +189,7 @@ def _sample_observations(belief: EntityBelief, cells: np.ndarray, model: Observa
     n_fixations = cells.shape[0]
     picks = _draw_particles(belief.weights, (n_fixations, n_observations), rng)
     xy = belief.particles[picks.ravel()]
-    rows = np.take_along_axis(cells, picks, axis=1).ravel()
+    rows = cells[np.arange(n_fixations)[:, None], picks].ravel()
     return model.sample_in_cells(rows, xy, rng).reshape(n_fixations, n_observations, 2)
 
 
@@ -208,10 +210,12 @@ def repeat_weights(belief: EntityBelief, fixations: np.ndarray, model: Observati
     """(C,): the weight a look from each fixation would get in the memory
     (``particle_filter.repeat_weight``), the shared fraction taken at the
     belief mean."""
+    if not belief.pose_sightings:
+        return np.ones(fixations.shape[0])  # a first sighting weighs 1 whatever the shared fraction
     sightings = dict(belief.pose_sightings)
     repeats = np.array([sightings.get(key, 0) + 1 for key in pose_keys(fixations).tolist()])
-    if not sightings or np.all(repeats <= 1):
-        return np.ones(repeats.size)  # a first sighting weighs 1 whatever the shared fraction
+    if np.all(repeats <= 1):
+        return np.ones(repeats.size)
     at_mean = np.broadcast_to(belief.position3, fixations.shape)
     return repeat_weight(repeats, model.shared_fraction(fixations, at_mean))
 
@@ -234,17 +238,18 @@ def imagined_beliefs(
     """
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
     return _posteriors(belief, fixations, np.asarray(observations, dtype=float), model,
-                       _particle_cells(belief, fixations, model))
+                       _particle_cells(belief, fixations, model), repeat_weights(belief, fixations, model))
 
 
 def _posteriors(belief: EntityBelief, fixations: np.ndarray, observations: np.ndarray, model: ObservationModel,
-                cells: np.ndarray) -> ImaginedBeliefs:
-    """``imagined_beliefs`` given the cells (C, P) of every (fixation, particle)."""
+                cells: np.ndarray, repeat: np.ndarray) -> ImaginedBeliefs:
+    """``imagined_beliefs`` given the cells (C, P) of every (fixation, particle)
+    and the repeat weights (C,) of the fixations (``repeat_weights``)."""
     keep = belief.weights > 0
     particles = np.ascontiguousarray(belief.particles[keep], dtype=float)
     if not keep.all():
         cells = np.ascontiguousarray(cells[:, keep])
-    repeat = np.asarray(repeat_weights(belief, fixations, model), dtype=float)
+    repeat = np.asarray(repeat, dtype=float)
     weights = np.empty(observations.shape[:2] + (particles.shape[0],))
     kernels.log_posteriors(np.ascontiguousarray(observations[..., 0]), np.ascontiguousarray(observations[..., 1]),
                            cells, model.cell_precisions, particles, repeat, np.log(belief.weights[keep]), weights)
@@ -289,14 +294,19 @@ def imagined_trace(imagined: ImaginedBeliefs) -> np.ndarray:
     return second_moment - np.einsum("cmi,cmi->cm", means, means)
 
 
-def _imagine_at(
+def imagine_at(
     belief: EntityBelief, fixations: np.ndarray, model: ObservationModel, n_observations: int,
-    rng: np.random.Generator,
+    rng: np.random.Generator, repeat: np.ndarray | None = None,
 ) -> ImaginedBeliefs:
-    """Imaginary observations at ``fixations`` and the posteriors they give, the cells looked up once."""
+    """``imaginary_observations`` at ``fixations`` (C, 3) and the posteriors they give
+    (``imagined_beliefs``): the same draws from ``rng`` and the same values, the
+    cells of every (fixation, particle) looked up once for both. ``repeat``
+    (C,): the fixations' ``repeat_weights`` when the caller has them."""
     cells = _particle_cells(belief, fixations, model)
     observations = _sample_observations(belief, cells, model, n_observations, rng)
-    return _posteriors(belief, fixations, observations, model, cells)
+    if repeat is None:
+        repeat = repeat_weights(belief, fixations, model)
+    return _posteriors(belief, fixations, observations, model, cells, repeat)
 
 
 def fixation_values(
@@ -323,7 +333,7 @@ def fixation_values(
     values = np.full(fixations.shape[0], current)
     seeing = np.flatnonzero(in_view) if outlook.entity_id >= 0 else np.empty(0, dtype=int)
     if seeing.size:
-        imagined = _imagine_at(belief, fixations[seeing], model, n_observations, rng)
+        imagined = imagine_at(belief, fixations[seeing], model, n_observations, rng)
         p_omega = imagined_location_probability(imagined, success, belief.kind)
         values[seeing] = best_value(q, outlook.state, p_omega).mean(axis=-1)
     return values
@@ -343,7 +353,7 @@ def uncertainty_reduction(
     prior = float(np.trace(belief.covariance))
     seeing = np.flatnonzero(in_view)
     if seeing.size and prior > 0.0:
-        imagined = _imagine_at(belief, fixations[seeing], model, n_observations, rng)
+        imagined = imagine_at(belief, fixations[seeing], model, n_observations, rng)
         reduction[seeing] = prior - imagined_trace(imagined).mean(axis=-1)
     return reduction
 
@@ -352,7 +362,7 @@ def new_entity_probability(staleness: np.ndarray, rate: float = NEW_OBJECT_RATE)
     """p_new = 1 - exp(-staleness * rate) for a staleness in expected new
     objects (see the module docstring): 1 - 2^-staleness at the default."""
     staleness = np.asarray(staleness, dtype=float)
-    if rate <= 0.0 or np.any(staleness < 0.0) or np.any(np.isnan(staleness)):
+    if rate <= 0.0 or not (staleness >= 0.0).all():  # a NaN fails the comparison too
         raise ValueError("need rate > 0 and staleness >= 0 (inf: never seen)")
     return -np.expm1(-staleness * rate)
 

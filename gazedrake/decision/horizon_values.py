@@ -158,9 +158,11 @@ def decision_gains(
     success: SuccessModel,
     rng: np.random.Generator,
     sigmas: tuple[float, float],
+    repeat: np.ndarray | None = None,
 ) -> np.ndarray:
     """Unbiased common-random-numbers gain (C,) of a look from each fixation
-    (C, 3) that sees the entity, for one decision, undiscounted (module docstring)."""
+    (C, 3) that sees the entity, for one decision, undiscounted (module docstring).
+    ``repeat`` (C,): the fixations' ``gaze_values.repeat_weights``, when known."""
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
     if fixations.shape[0] == 0:
         return np.zeros(0)
@@ -172,8 +174,7 @@ def decision_gains(
     success_without = success.probability(without - aim, belief.kind)   # per particle (P,)
     p_bar = float(np.clip(prior @ success_without, 0.0, 1.0))
     chosen = int(np.argmax(option_values(q, decision.state, p_bar)))
-    observations = gv.imaginary_observations(belief, fixations, model, n_observations, rng)
-    imagined = gv.imagined_beliefs(belief, fixations, observations, model)
+    imagined = gv.imagine_at(belief, fixations, model, n_observations, rng, repeat)
     after = imagined.particles + sigmas[1] * noise
     look = gv.ImaginedBeliefs(after, imagined.weights, imagined.weights @ after)
     p_look = gv.imagined_location_probability(look, success, belief.kind)
@@ -196,10 +197,12 @@ def look_values(problem, decisions: list[GatedDecision], candidates: np.ndarray,
         if seeing.size == 0:
             continue
         belief = problem.belief(decision.entity_id)
-        gains = decision_gains(problem.q, decision, belief, problem.candidates[candidates[seeing]],
+        looks = candidates[seeing]
+        gains = decision_gains(problem.q, decision, belief, problem.candidates[looks],
                                problem.model, problem.n_observations, problem.success.for_side(decision.side),
                                problem.rng,
-                               diffusion.sigmas(belief, problem.time, decision.delay))
+                               diffusion.sigmas(belief, problem.time, decision.delay),
+                               problem.repeat_weights(decision.entity_id)[looks])
         values[seeing] += problem.discount**decision.delay * gains
     return values
 
