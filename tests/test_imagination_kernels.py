@@ -171,3 +171,17 @@ def test_best_value_is_the_maximum_of_the_option_values_bit_for_bit(q):
                 assert gv.best_value(q, state, 1.7) == option_values(q, state, 1.0).max()
     with pytest.raises(ValueError):
         gv.best_value(q, state, np.nan)
+
+
+def test_best_value_takes_each_q_table_as_it_is(q):
+    """best_value keeps the constants of each Q row it has seen: a table with other values
+    in the same state gets its own."""
+    from gazedrake.arm_model.qmdp import option_values
+    from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
+
+    state = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+    other = q.copy()
+    other[state.index] = other[state.index][::-1] - 1.0
+    masses = np.linspace(0.0, 1.0, 11)
+    for table in (q, other, q):
+        np.testing.assert_array_equal(gv.best_value(table, state, masses), option_values(table, state, masses).max(-1))

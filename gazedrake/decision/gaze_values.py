@@ -131,15 +131,27 @@ def best_value(q: np.ndarray, state: ArmState, p_location: float | np.ndarray) -
     the (..., 5) table: the options that need the entity under the palm
     share one mixed value, the best of the others is a constant."""
     p = np.clip(np.asarray(p_location, dtype=float), 0.0, 1.0)
-    if np.any(np.isnan(p)):
+    if np.isnan(p).any():
         raise ValueError("p_location must lie in [0, 1]")
     q_row = np.asarray(q, dtype=float)[state.index]
-    gated = location_dependent_options(state)
-    failed = q_row.min()
-    best = np.max(p[..., None] * q_row[gated] + (1.0 - p[..., None]) * failed, axis=-1)
-    if not gated.all():
-        best = np.maximum(best, q_row[~gated].max())
+    gated_values, failed, ungated_best = _option_split(q_row.tobytes(), state)
+    best = (p[..., None] * gated_values + (1.0 - p[..., None]) * failed).max(axis=-1)
+    if ungated_best is not None:
+        best = np.maximum(best, ungated_best)
     return best
+
+
+@functools.lru_cache(maxsize=64)
+def _option_split(q_row_bytes: bytes, state: ArmState) -> tuple[np.ndarray, np.float64, np.float64 | None]:
+    """``best_value``'s constants of ``state``'s Q row (given as its float64
+    bytes, so the cache is exact): the values of the options the location
+    gates (read-only), the failed option's value (the row's minimum) and the
+    best ungated value (None when every option is gated)."""
+    q_row = np.frombuffer(q_row_bytes, dtype=float)
+    gated = location_dependent_options(state)
+    gated_values = q_row[gated]
+    gated_values.setflags(write=False)
+    return gated_values, q_row.min(), None if gated.all() else q_row[~gated].max()
 
 
 def current_value(

@@ -35,6 +35,8 @@ particles being the samples of the expectation. Plain numpy.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from gazedrake.arm_model.qmdp import SuccessModel, option_values
@@ -65,8 +67,15 @@ def module_loss(q: np.ndarray, state: ArmState, particles: np.ndarray, weights: 
     aim = weights @ particles / total
     p_each = success.probability(particles - aim, kind)
     p_hat = float(np.clip(weights @ p_each / total, 0.0, 1.0))
-    chosen = int(np.argmax(option_values(q, state, p_hat)))
-    p_true = float(success.probability(np.zeros((1, 2)), kind)[0])
-    best_true = float(option_values(q, state, p_true).max())
-    on_estimate = option_values(q, state, np.clip(p_each, 0.0, 1.0))[:, chosen]
-    return float(weights @ (best_true - on_estimate) / total)
+    # eq. 3 is elementwise in p: one table holds p_hat's, p_true's and every particle's values
+    values = option_values(q, state, np.concatenate([[p_hat, success_on_target(success, kind)],
+                                                     np.clip(p_each, 0.0, 1.0)]))
+    chosen = int(np.argmax(values[0]))
+    best_true = float(values[1].max())
+    return float(weights @ (best_true - values[2:, chosen]) / total)
+
+
+@functools.lru_cache(maxsize=16)
+def success_on_target(success: SuccessModel, kind: str) -> float:
+    """p_true: the success probability of an option aimed at the entity itself (offset 0)."""
+    return float(success.probability(np.zeros((1, 2)), kind)[0])
