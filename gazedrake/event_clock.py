@@ -36,14 +36,27 @@ The Simulator still owns time, so periodic publishers (the Meshcat replay)
 record as before. Updates must keep their abstract state in replaced,
 never-changed values (``gazedrake.immutable``): a round detects "changed"
 by identity.
+
+The clock calls each update itself, on a ``_RecordedState`` that keeps
+only what the update sets, rather than through Drake's
+``CalcForcedUnrestrictedUpdate``, which first copies the whole state into
+the output (a ``copy.deepcopy`` per abstract entry, each an identity for
+immutable values) and leaves every entry to be compared afterwards: of the
+~25 updates per instant of a trial most set nothing. The result is the same
+(an entry an update does not set keeps the Context's value); the update is
+still declared to Drake, so a Simulator without the clock runs it too.
 """
 
 import numpy as np
-from pydrake.systems.framework import Diagram
+from pydrake.systems.framework import BasicVector, Diagram
 
 NEXT_UPDATE_TIME = "next_update_time"
 """The name of the output port by which a system says when it next needs
 an update."""
+
+_EVENT_UPDATE = "_event_clock_update"
+"""The attribute by which ``DeclareEventUpdate`` hands a system's update
+callback to the clock."""
 
 MAX_ROUNDS_PER_INSTANT = 1000
 """More rounds than this at one instant means two systems keep changing
@@ -58,6 +71,7 @@ def DeclareEventUpdate(system, *, update, next_update_time,
     system.DeclareVectorOutputPort(NEXT_UPDATE_TIME, 1, next_update_time,
                                    prerequisites_of_calc=prerequisites)
     system.DeclareForcedUnrestrictedUpdateEvent(update)
+    setattr(system, _EVENT_UPDATE, update)
 
 
 def NeverDue(context, output):
@@ -66,18 +80,61 @@ def NeverDue(context, output):
     output.SetAtIndex(0, np.inf)
 
 
+class _AbstractEntry:
+    """One abstract entry of a ``_RecordedState``, as Drake's
+    ``AbstractValue``: ``set_value`` records, ``get_value`` reads what was
+    set, else the Context's value."""
+
+    __slots__ = ("_state", "_index")
+
+    def __init__(self, state, index):
+        self._state, self._index = state, index
+
+    def set_value(self, value):
+        self._state.abstract[self._index] = value
+
+    def get_value(self):
+        if self._index in self._state.abstract:
+            return self._state.abstract[self._index]
+        return self._state.context.get_abstract_state(self._index).get_value()
+
+
+class _RecordedState:
+    """What an update writes its new state into, in place of a Drake
+    ``State`` initialised from the Context: the abstract entries it sets
+    (index -> value) and the discrete groups it asks for (index -> a
+    ``BasicVector`` copy of the Context's, to be changed in place)."""
+
+    def __init__(self, context):
+        self.context = context
+        self.abstract = {}
+        self.discrete = {}
+
+    def get_abstract_state(self, index):
+        return _AbstractEntry(self, index)
+
+    get_mutable_abstract_state = get_abstract_state
+
+    def get_mutable_discrete_state(self, index):
+        if index not in self.discrete:
+            self.discrete[index] = BasicVector(
+                self.context.get_discrete_state(index).value())
+        return self.discrete[index]
+
+
 class _EventSystem:
-    """One system with events: its context, a scratch state to compute its
-    update into, and the indices of its state to copy back."""
+    """One system with events: its context, its update callback, and its
+    ``next_update_time`` port."""
 
     def __init__(self, system, root_context):
         self.system = system
         self.context = system.GetMyMutableContextFromRoot(root_context)
-        self._scratch_context = system.CreateDefaultContext()
-        self.scratch = self._scratch_context.get_mutable_state()
+        self.update = getattr(system, _EVENT_UPDATE, None)
+        if self.update is None:
+            raise TypeError(f"event clock: {system.get_name()} publishes "
+                            f"{NEXT_UPDATE_TIME!r} but its update was not "
+                            "declared by DeclareEventUpdate")
         self.next_time_port = system.GetOutputPort(NEXT_UPDATE_TIME)
-        self.n_abstract = self.context.num_abstract_states()
-        self.n_discrete = self.context.num_discrete_state_groups()
 
     def name(self) -> str:
         return self.system.get_name()
@@ -87,17 +144,19 @@ class _EventSystem:
 
     def compute(self) -> list:
         """Computes the update from the current Context; returns the
-        changed state entries, ``[(kind, index, value)]``."""
-        self.system.CalcForcedUnrestrictedUpdate(self.context, self.scratch)
+        changed state entries, ``[(kind, index, value)]``: the abstract
+        values set that are not the Context's, the discrete groups whose
+        values differ."""
+        context = self.context
+        state = _RecordedState(context)
+        self.update(context, state)
         changes = []
-        for i in range(self.n_abstract):
-            new = self.scratch.get_abstract_state(i).get_value()
-            if new is not self.context.get_abstract_state(i).get_value():
+        for i, new in sorted(state.abstract.items()):
+            if new is not context.get_abstract_state(i).get_value():
                 changes.append(("abstract", i, new))
-        for i in range(self.n_discrete):
-            new = self.scratch.get_discrete_state().get_vector(i).value()
-            if not np.array_equal(
-                    new, self.context.get_discrete_state(i).value()):
+        for i, vector in sorted(state.discrete.items()):
+            new = vector.value()
+            if not np.array_equal(new, context.get_discrete_state(i).value()):
                 changes.append(("discrete", i, new.copy()))
         return changes
 

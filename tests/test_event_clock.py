@@ -9,7 +9,7 @@ from pydrake.common.value import Value
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
-from gazedrake.event_clock import EventClock
+from gazedrake.event_clock import NEXT_UPDATE_TIME, DeclareEventUpdate, EventClock, NeverDue
 from gazedrake.immutable import Immutable
 
 
@@ -28,10 +28,10 @@ class Pulser(LeafSystem):
         self._times = tuple(times)
         self._index = self.DeclareAbstractState(Value(Count()))
         self.DeclareStateOutputPort("count", self._index)
-        self.DeclareVectorOutputPort(
-            "next_update_time", 1, self._CalcNextUpdateTime,
-            prerequisites_of_calc={self.abstract_state_ticket(self._index)})
-        self.DeclareForcedUnrestrictedUpdateEvent(self._Update)
+        DeclareEventUpdate(
+            self, update=self._Update,
+            next_update_time=self._CalcNextUpdateTime,
+            prerequisites={self.abstract_state_ticket(self._index)})
 
     def count(self, context) -> Count:
         return context.get_abstract_state(self._index).get_value()
@@ -60,11 +60,9 @@ class Follower(LeafSystem):
         self._input = self.DeclareAbstractInputPort("count", Value(Count()))
         self._index = self.DeclareAbstractState(Value(Count()))
         self.DeclareStateOutputPort("count", self._index)
-        self.DeclareVectorOutputPort(
-            "next_update_time", 1,
-            lambda context, output: output.SetAtIndex(0, np.inf),
-            prerequisites_of_calc={self.nothing_ticket()})
-        self.DeclareForcedUnrestrictedUpdateEvent(self._Update)
+        DeclareEventUpdate(self, update=self._Update,
+                           next_update_time=NeverDue,
+                           prerequisites={self.nothing_ticket()})
 
     def count(self, context) -> Count:
         return context.get_abstract_state(self._index).get_value()
@@ -148,3 +146,58 @@ def test_systems_that_never_settle_are_reported():
     simulator = Simulator(builder.Build())
     with pytest.raises(RuntimeError, match=r"\['a', 'b'\] still change"):
         EventClock(simulator).AdvanceTo(1.0)
+
+
+class Toggler(LeafSystem):
+    """Flips a discrete flag once at ``time``, reads back through the state
+    it writes (as a wrapper of an update may) and keeps a second abstract
+    entry it never sets."""
+
+    def __init__(self, time):
+        super().__init__()
+        self._time = time
+        self._flag = self.DeclareDiscreteState(2)
+        self._index = self.DeclareAbstractState(Value(Count()))
+        self._untouched = self.DeclareAbstractState(Value(Count(7)))
+        self.seen = []
+        DeclareEventUpdate(
+            self, update=self._Update,
+            next_update_time=lambda context, output: output.SetAtIndex(
+                0, self._time),
+            prerequisites={self.nothing_ticket()})
+
+    def _Update(self, context, state):
+        self.seen.append(
+            state.get_abstract_state(self._untouched).get_value().value)
+        if context.get_time() >= self._time:
+            state.get_mutable_discrete_state(self._flag).SetAtIndex(1, 1.0)
+            count = context.get_abstract_state(self._index).get_value()
+            if count.value == 0:
+                state.get_mutable_abstract_state(self._index).set_value(
+                    Count(1, (context.get_time(),)))
+
+
+def test_an_update_changes_only_what_it_sets():
+    toggler = Toggler(0.25)
+    context = toggler.CreateDefaultContext()
+    clock = EventClock(Simulator(toggler, context))
+    clock.AdvanceTo(1.0)
+    assert list(context.get_discrete_state(0).value()) == [0.0, 1.0]
+    assert context.get_abstract_state(0).get_value().times == (0.25,)
+    assert context.get_abstract_state(1).get_value().value == 7
+    assert set(toggler.seen) == {7}
+    # t = 0: one quiet round; t = 0.25: the flag and count change, then the
+    # flag is set again to what it is and the count left alone: no change.
+    assert clock.rounds == 1 + 2
+
+
+class Undeclared(LeafSystem):
+    def __init__(self):
+        super().__init__()
+        self.DeclareVectorOutputPort(NEXT_UPDATE_TIME, 1, NeverDue)
+        self.DeclareForcedUnrestrictedUpdateEvent(lambda context, state: None)
+
+
+def test_a_system_not_declared_by_declare_event_update_is_refused():
+    with pytest.raises(TypeError, match="DeclareEventUpdate"):
+        EventClock(Simulator(Undeclared()))
