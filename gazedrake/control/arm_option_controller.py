@@ -162,6 +162,7 @@ class ArmOptionController(LeafSystem):
         self._settings = settings
         self._ik = ik_solver
         self._policy = policy
+        self._last_palm_at_goal = (None, None)
         self._beliefs = self.DeclareAbstractInputPort(
             "beliefs", Value(BeliefSet()))
         self._world = self.DeclareAbstractInputPort(
@@ -197,6 +198,17 @@ class ArmOptionController(LeafSystem):
         pose = ik.X_WORLD_ROOT @ ik.palm_pose_root(self._side, q_arm)
         return pose[:3, 3]
 
+    def _palm_at_goal(self, current) -> np.ndarray:
+        """The palm where the option under way leaves it, read-only. The
+        outlook asks at every change of the beliefs, the goal changes only
+        when an option starts or re-targets: the last answer is kept,
+        keyed by the (never-changed) ``q_goal`` array itself."""
+        q_goal, palm = self._last_palm_at_goal
+        if current.q_goal is not q_goal:
+            palm = frozen_array(self.palm_position(current.q_goal))
+            self._last_palm_at_goal = (current.q_goal, palm)
+        return palm
+
     def _CalcQ(self, context, output):
         output.SetFromVector(
             self.controller_state(context).q_at(context.get_time()))
@@ -212,7 +224,7 @@ class ArmOptionController(LeafSystem):
         current = self.controller_state(context)
         output.set_value(self._policy.outlook(
             self._side, current, self._beliefs.Eval(context),
-            palm=self.palm_position(current.q_goal),
+            palm=self._palm_at_goal(current),
             durations=self._settings.mean_durations))
 
     def _CalcNextUpdateTime(self, context, output):
@@ -249,8 +261,8 @@ class ArmOptionController(LeafSystem):
                 beliefs.version == current.beliefs_version:
             return current
         q_now = current.q_at(time)
-        choice = self._policy.choose(self._side, current, beliefs,
-                                     self.palm_position(q_now))
+        palm_now = self.palm_position(q_now)
+        choice = self._policy.choose(self._side, current, beliefs, palm_now)
         if choice is None:
             return dc.replace(current, option=WAITING,
                               beliefs_version=beliefs.version)
@@ -262,7 +274,7 @@ class ArmOptionController(LeafSystem):
         moves = option != Option.RELEASE_OBJECT
         error = execution.draw_reach_error(
             s.reach_error_std if moves else 0.0, rng)
-        goal = self._goal(option, target_id, beliefs, q_now)
+        goal = self._goal(option, target_id, beliefs, palm_now)
         solution = self._ik.solve(goal + error, q_now) if moves else None
         q_goal = solution.q_arm if moves else q_now
         reached = (not moves) or bool(solution.success)
@@ -271,7 +283,7 @@ class ArmOptionController(LeafSystem):
                    duration=duration,
                    **self._prediction(option, current, beliefs),
                    **self._policy.choice_record(self._side, option, beliefs,
-                                                self.palm_position(q_now)))
+                                                palm_now))
         return dc.replace(
             current, phase=MOVING, option=int(option), target_id=target_id,
             t_start=time, t_end=time + duration, q_start=frozen_array(q_now),
@@ -288,11 +300,14 @@ class ArmOptionController(LeafSystem):
         p = self._policy.success_probability(self._side, current, beliefs)
         return {} if p is None else {"predicted_success": float(p)}
 
-    def _goal(self, option, target_id, beliefs: BeliefSet, q_now):
+    def _goal(self, option, target_id, beliefs: BeliefSet, palm_now):
+        """The palm goal of ``option`` from the beliefs; ``palm_now`` is
+        used only by the untargeted releaseObject (None will do for the
+        ``TARGETED_OPTIONS``)."""
         target = beliefs.get(target_id) if target_id >= 0 else None
         position = None if target is None else target.position3
-        return execution.palm_goal(option, position, self.palm_position(q_now),
-                                   self._side, self._settings.geometry)
+        return execution.palm_goal(option, position, palm_now, self._side,
+                                   self._settings.geometry)
 
     def _retarget(self, current, context, time, log):
         """Re-plans the rest of a targeted move whose target's estimate has
@@ -302,11 +317,11 @@ class ArmOptionController(LeafSystem):
                 or current.option not in execution.TARGETED_OPTIONS
                 or beliefs.get(current.target_id) is None):
             return current
-        q_now = current.q_at(time)
-        goal = self._goal(current.option, current.target_id, beliefs, q_now)
+        goal = self._goal(current.option, current.target_id, beliefs, None)
         if np.linalg.norm(goal - current.goal) <= \
                 self._settings.retarget_distance:
             return dc.replace(current, beliefs_version=beliefs.version)
+        q_now = current.q_at(time)
         solution = self._ik.solve(goal + current.reach_error, q_now)
         reached = bool(solution.success)
         log.record(time, "retarget", arm=self._side,
@@ -340,7 +355,7 @@ class ArmOptionController(LeafSystem):
                 truth = world.positions[slot][:2]
         elif option == Option.MOVE_TO_CONTAINER:
             truth = s.container_xy.get(target)
-        palm = self.palm_position(current.q_goal)
+        palm = self._palm_at_goal(current)
         return execution.reach_outcome(option, palm, current.goal, truth,
                                        self._side, s.grasp_sensitivity,
                                        s.geometry)
