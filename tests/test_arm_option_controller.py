@@ -128,6 +128,23 @@ def test_a_tiny_belief_change_does_not_replan(harness):
     assert log.count("retarget") == 0
 
 
+def test_the_palm_at_the_goal_follows_the_goal(harness):
+    """The palm the outlook is given is the forward kinematics of the
+    current ``q_goal``, also after a re-target replaced it."""
+    arm, context, clock, _ = harness
+    clock.AdvanceTo(1.0)
+    before = arm.controller_state(context)
+    palm = arm._palm_at_goal(before)
+    np.testing.assert_array_equal(palm, arm.palm_position(before.q_goal))
+    assert not palm.flags.writeable
+    arm.GetInputPort("beliefs").FixValue(context, _beliefs([0.27, -0.06], 2))
+    clock.AdvanceTo(1.05)
+    after = arm.controller_state(context)
+    assert not np.array_equal(after.q_goal, before.q_goal)
+    np.testing.assert_array_equal(arm._palm_at_goal(after),
+                                  arm.palm_position(after.q_goal))
+
+
 def test_joint_path_is_continuous(harness):
     arm, context, clock, _ = harness
     previous = arm.GetOutputPort("q").Eval(context).copy()
