@@ -269,3 +269,13 @@ def test_pose_keys_are_the_fixation_point_to_one_millimetre():
     expected = [by_hand(p) for p in points]
     assert pose_keys(points).tolist() == expected
     assert [pose_key(p) for p in points] == expected
+
+
+def test_one_pose_key_is_the_batched_one_at_ties_limits_and_non_finite_points():
+    from gazedrake.perception.triangulation import pose_key, pose_keys
+    points = np.array([[0.0005, -0.0005, 0.0015], [0.0025, -0.0, 1e-300], [49.9995, -49.9995, 50.0005],
+                       [1e300, -1e300, 0.0], [1e306, 0.2, -0.1]])
+    with np.errstate(over="ignore", invalid="ignore"):
+        assert [pose_key(p) for p in points] == pose_keys(points).tolist()
+        for odd in ([np.nan, 0.0, 0.0], [np.inf, 0.0, 0.0]):
+            assert pose_key(np.array(odd)) == pose_keys(np.array([odd]))[0]

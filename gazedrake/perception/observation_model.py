@@ -25,7 +25,7 @@ from os import PathLike
 
 import numpy as np
 
-from gazedrake.perception import cell_kernels
+from gazedrake.perception import cell_kernels, likelihood_kernels
 
 FORMAT_VERSION = 3
 """Version of the ``.npz`` layout written by ``ObservationModel.save``
@@ -430,10 +430,36 @@ class ObservationModel:
         return np.broadcast_to(cells, np.broadcast_shapes(*(np.shape(c) for c in columns)))
 
     def cell_index(self, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
-        """Flat cell index (N,) for entities at ``positions`` (N, 3) seen while fixating ``fixations``."""
-        fixations = _check_finite("fixations", fixations)
-        positions = _check_finite("positions (heights included)", positions)
-        return _cells_of(self.bin_edges, _feature_columns(self.eye_position, fixations, positions))
+        """Flat cell index (N,) for entities at ``positions`` (N, 3) seen while fixating ``fixations``
+        ((3,) or (N, 3); either may be one row for all): the features of
+        ``spherical_features`` binned as ``feature_cells`` bins them, in one
+        compiled loop (``likelihood_kernels.cells``)."""
+        fixations, positions = self._query_rows(fixations, positions)
+        return likelihood_kernels.cells(self.eye_position, fixations, positions, *self._kernel_edges)
+
+    @functools.cached_property
+    def _kernel_edges(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bin edges and C-order strides of the five features in the
+        form ``likelihood_kernels`` takes (``padded_edges``)."""
+        strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1].astype(np.intp)
+        return likelihood_kernels.padded_edges(self.bin_edges), strides
+
+    @staticmethod
+    def _query_rows(fixations, positions, observations=None) -> tuple[np.ndarray, ...]:
+        """The queries' fixations (F, 3), positions (M, 3) (and observations
+        (O, 2)) as C-contiguous float rows, each count 1 or the largest
+        (the kernels check them finite)."""
+        queries = (fixations, positions) if observations is None else (fixations, positions, observations)
+        rows = []
+        for values, width in zip(queries, (3, 3, 2)):
+            a = np.ascontiguousarray(values, dtype=float)
+            a = a.reshape(1, -1) if a.ndim == 1 else a
+            if a.ndim != 2 or a.shape[1] != width:
+                raise ValueError(f"need query rows of width {width}, got shape {a.shape}")
+            rows.append(a)
+        if len({a.shape[0] for a in rows} - {1}) > 1:
+            raise ValueError(f"query row counts do not broadcast: {[a.shape[0] for a in rows]}")
+        return tuple(rows)
 
     def pair_cells(self, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """Flat cell index (C, P) of every (fixation (C, 3), entity position (P, 3)) pair.
@@ -483,21 +509,24 @@ class ObservationModel:
         return self.means[cells], self.covs[cells]
 
     def log_likelihood(
-        self, observations: np.ndarray, fixations: np.ndarray, positions: np.ndarray
+        self, observations: np.ndarray, fixations: np.ndarray, positions: np.ndarray, *, cells=None
     ) -> np.ndarray:
         """log N(observation - position_xy; mean, cov) of the cell at (fixation, position), shape (N,).
 
         ``observations`` (2,) or (N, 2), ``fixations`` (3,) or (N, 3),
         ``positions`` (N, 3) hypothesised entity centres. Far-off observations
-        give -inf, never NaN (for finite inputs).
+        give -inf, never NaN (for finite inputs). The cell lookup and the
+        Gaussian are one compiled loop (``likelihood_kernels.log_likelihoods``).
+        ``cells`` (N,), optional: the queries' ``cell_index``, when the
+        caller looked them up already (the particle filter, which needs them
+        for the repeat weights too); they are used as given.
         """
-        positions = np.atleast_2d(np.asarray(positions, dtype=float))
-        mx, my, l11, l21, l22, log_norm = self._table.take(self.cell_index(fixations, positions), axis=0).T
-        observations = np.asarray(observations, dtype=float)
-        with np.errstate(over="ignore", invalid="ignore"):
-            z0 = (observations[..., 0] - positions[:, 0] - mx) / l11
-            z1 = (observations[..., 1] - positions[:, 1] - my - l21 * z0) / l22
-            return log_norm - 0.5 * (z0 * z0 + z1 * z1)
+        fixations, positions, observations = self._query_rows(fixations, positions, observations)
+        if cells is None:
+            return likelihood_kernels.log_likelihoods(self.eye_position, observations, fixations, positions,
+                                                      self._table, *self._kernel_edges)
+        return likelihood_kernels.log_likelihoods_in_cells(observations, positions, self._table,
+                                                          np.ascontiguousarray(cells, dtype=np.intp))
 
     def likelihood(self, observations: np.ndarray, fixations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """exp of ``log_likelihood``, shape (N,)."""

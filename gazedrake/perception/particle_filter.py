@@ -27,6 +27,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from gazedrake.perception import particle_kernels
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.triangulation import pose_key
 
@@ -107,13 +108,9 @@ def repeat_weight(n, shared_fraction) -> np.ndarray:
     log-likelihood by this keeps the belief from shrinking below the shared
     error: 1 for the first, 0 for a repeat when all of the error is shared.
     """
-    n = np.asarray(n, dtype=float)
-    rho = np.asarray(shared_fraction, dtype=float)
-
-    def precision(k):
-        return 1.0 / (rho + (1.0 - rho) / np.maximum(k, 1.0))
-
-    return np.where(n <= 1, 1.0, precision(n) - precision(n - 1))
+    n, rho = np.broadcast_arrays(np.asarray(n, dtype=float), np.asarray(shared_fraction, dtype=float))
+    weights = particle_kernels.repeat_weights(np.ascontiguousarray(n).ravel(), np.ascontiguousarray(rho).ravel())
+    return weights.reshape(n.shape)
 
 
 def sightings_from(belief: EntityBelief, key: int) -> int:
@@ -140,15 +137,13 @@ def roughen(particles: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     x' = a x + (1 - a) mean + h N(0, cov), a = sqrt(1 - h^2). Resampling
     leaves many copies of few particles; without this the cloud collapses
     and its mass within a radius is overconfident."""
+    particles = np.asarray(particles, dtype=float)
     h = roughening_scale(particles.shape[-2])
-    a = np.sqrt(1.0 - h * h)
-    mean = particles.mean(axis=-2, keepdims=True)
-    centred = particles - mean
-    cov = np.einsum("...pi,...pj->...ij", centred, centred) / particles.shape[-2]
-    cov = cov + 1e-12 * np.eye(2)
-    chol = np.linalg.cholesky(cov)
-    noise = np.einsum("...ij,...pj->...pi", chol, rng.standard_normal(particles.shape))
-    return a * particles + (1.0 - a) * mean + h * noise
+    normals = rng.standard_normal(particles.shape)
+    rows = (-1,) + particles.shape[-2:]
+    spread = particle_kernels.roughened(np.ascontiguousarray(particles).reshape(rows), normals.reshape(rows),
+                                        h, math.sqrt(1.0 - h * h))
+    return spread.reshape(particles.shape)
 
 
 def _uniform(n: int) -> np.ndarray:
@@ -162,7 +157,8 @@ sees, and far below the values (1e308) whose particles overflow to inf."""
 
 def _finite_xy(xy) -> np.ndarray:
     xy = np.asarray(xy, dtype=float).reshape(2)
-    if not np.all(np.abs(xy) <= MAX_COORDINATE):
+    x, y = xy.tolist()
+    if not (abs(x) <= MAX_COORDINATE and abs(y) <= MAX_COORDINATE):
         raise ValueError(f"position must be finite and within "
                          f"{MAX_COORDINATE:g} m, got {xy}")
     return xy
@@ -205,7 +201,9 @@ def birth(
 
 def effective_sample_size(weights: np.ndarray) -> np.ndarray:
     """1 / sum(w^2) over the last axis: P for uniform weights, 1 for a single particle."""
-    return 1.0 / np.sum(np.square(weights), axis=-1)
+    weights = np.asarray(weights, dtype=float)
+    rows = np.ascontiguousarray(weights).reshape(-1, weights.shape[-1])
+    return particle_kernels.effective_sample_sizes(rows).reshape(weights.shape[:-1])
 
 
 def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -217,19 +215,9 @@ def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.nda
     Every row needs finite, non-negative weights with a positive sum.
     """
     weights = np.asarray(weights, dtype=float)
-    if not (np.all(np.isfinite(weights)) and np.all(weights >= 0)
-            and np.all(np.sum(weights, axis=-1) > 0)):
-        raise ValueError("weights must be finite and non-negative, with a "
-                         "positive sum per row")
-    n = weights.shape[-1]
-    rows = weights.reshape(-1, n)
-    cumulative = np.cumsum(rows, axis=1)
-    cumulative /= cumulative[:, -1:]
-    offsets = np.arange(rows.shape[0])[:, None]
-    points = (rng.random((rows.shape[0], 1)) + np.arange(n)) / n
-    flat = np.searchsorted((cumulative + offsets).ravel(), (points + offsets).ravel(), side="right")
-    indices = np.minimum(flat.reshape(rows.shape) - offsets * n, n - 1)
-    return indices.reshape(weights.shape)
+    rows = np.ascontiguousarray(weights).reshape(-1, weights.shape[-1])
+    uniforms = rng.random((rows.shape[0], 1))
+    return particle_kernels.systematic_indices(rows, uniforms[:, 0]).reshape(weights.shape)
 
 
 def reweight(weights: np.ndarray, log_likelihoods: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -241,14 +229,13 @@ def reweight(weights: np.ndarray, log_likelihoods: np.ndarray) -> tuple[np.ndarr
     particle of positive weight reaches MIN_LOG_LIKELIHOOD; unexplained rows
     keep their input weights (the caller re-seeds them).
     """
-    weights = np.asarray(weights, dtype=float)
-    ll = np.where(np.isfinite(log_likelihoods), log_likelihoods, -np.inf)
-    explained = np.max(np.where(weights > 0, ll, -np.inf), axis=-1) >= MIN_LOG_LIKELIHOOD
-    with np.errstate(divide="ignore"):
-        log_prior = np.log(weights)
-    log_w = np.where(explained[..., None], log_prior + ll, log_prior)
-    unnormalised = np.exp(log_w - np.max(log_w, axis=-1, keepdims=True))
-    return unnormalised / np.sum(unnormalised, axis=-1, keepdims=True), explained
+    weights, log_likelihoods = np.broadcast_arrays(np.asarray(weights, dtype=float),
+                                                   np.asarray(log_likelihoods, dtype=float))
+    rows = (-1, weights.shape[-1])
+    posterior, explained = particle_kernels.reweighted(np.ascontiguousarray(weights).reshape(rows),
+                                                       np.ascontiguousarray(log_likelihoods).reshape(rows),
+                                                       MIN_LOG_LIKELIHOOD)
+    return posterior.reshape(weights.shape), explained.reshape(weights.shape[:-1])
 
 
 def update(
@@ -279,6 +266,12 @@ def update_many(
     roughened when the effective sample size falls below P / 2. All beliefs
     must have the same P.
     """
+    return _update_many(beliefs, observations, fixation, model, rng)
+
+
+def _update_many(beliefs, observations, fixation, model, rng, **changes) -> list[EntityBelief]:
+    """``update_many``, with further ``changes`` to every updated belief
+    made in the same copy (the memory's clocks)."""
     if not beliefs:
         return []
     observations = np.stack([_finite_xy(o) for o in observations])
@@ -286,25 +279,27 @@ def update_many(
     if any(b.n_particles != n for b in beliefs):
         raise ValueError("update_many needs beliefs with equal particle counts")
     particles = np.stack([b.particles for b in beliefs])
-    heights = np.repeat([b.height for b in beliefs], n)
-    positions = np.column_stack([particles.reshape(-1, 2), heights])
-    ll = model.log_likelihood(np.repeat(observations, n, axis=0), fixation, positions)
+    positions = np.empty(particles.shape[:2] + (3,))
+    positions[..., :2] = particles
+    positions[..., 2] = np.array([[b.height] for b in beliefs])
+    positions = positions.reshape(-1, 3)
+    cells = model.cell_index(fixation, positions)
+    ll = model.log_likelihood(np.repeat(observations, n, axis=0), fixation, positions, cells=cells)
     key = pose_key(fixation)
-    repeats = np.repeat([sightings_from(b, key) + 1 for b in beliefs], n)
-    if np.any(repeats > 1):  # a first sighting from a pose weighs 1: no cell lookup needed
-        ll = ll * repeat_weight(repeats, model.shared_fraction(fixation, positions))
+    repeats = [sightings_from(b, key) + 1 for b in beliefs]
+    if max(repeats) > 1:  # a first sighting from a pose weighs 1 whatever the shared fraction
+        ll = ll * repeat_weight(np.repeat(repeats, n), model.shared_fractions[cells])
     weights, explained = reweight(np.stack([b.weights for b in beliefs]), ll.reshape(len(beliefs), n))
-    degenerate = explained & (effective_sample_size(weights) < n / 2)
-    if degenerate.any():
+    degenerate = np.flatnonzero(explained & (effective_sample_size(weights) < n / 2))
+    if degenerate.size:
         picks = systematic_resample(weights[degenerate], rng)
-        resampled = np.take_along_axis(particles[degenerate], picks[..., None], axis=1)
-        particles[degenerate] = roughen(resampled, rng)
+        particles[degenerate] = roughen(particles[degenerate[:, None], picks], rng)
         weights[degenerate] = 1.0 / n
     for i in np.flatnonzero(~explained):
         b = beliefs[i]
         particles[i] = seed_particles(observations[i], b.height, fixation, model, n, rng)
         weights[i] = 1.0 / n
-    return [dataclasses.replace(b, particles=p, weights=w, pose_sightings=with_sighting(b, key))
+    return [dataclasses.replace(b, particles=p, weights=w, pose_sightings=with_sighting(b, key), **changes)
             for b, p, w in zip(beliefs, particles, weights)]
 
 
@@ -422,9 +417,10 @@ class VisualMemory:
             (self._beliefs[i], d[2]) for i, d in zip(ids, detections)
             if i in self._beliefs and not self._beliefs[i].held
         ]
-        updated = update_many([b for b, _ in tracked], [o for _, o in tracked], fixation, self.model, self.rng)
+        updated = _update_many([b for b, _ in tracked], [o for _, o in tracked], fixation, self.model, self.rng,
+                               last_seen=time, last_diffused=time)
         for b in updated:
-            self._beliefs[b.entity_id] = dataclasses.replace(b, last_seen=time, last_diffused=time)
+            self._beliefs[b.entity_id] = b
         for b in born:
             self._beliefs[b.entity_id] = b
 

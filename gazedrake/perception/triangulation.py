@@ -44,6 +44,7 @@ scripts/learn_observation_model.py (models/observation_model_v2.png).
 """
 
 import dataclasses as dc
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -138,8 +139,13 @@ def noisy_centroids(centroids_uv, intrinsics: Intrinsics, noise: NoiseModel,
 def pose_key(fixation_point) -> int:
     """One non-negative integer per fixation pose: the fixation point to
     1 mm (the head's posture is a function of it), as the counter of the
-    joint-reading stream."""
-    return int(pose_keys(np.asarray(fixation_point, float).reshape(1, 3))[0])
+    joint-reading stream. (``pose_keys``' arithmetic on Python numbers:
+    for one point, numpy's per-call overhead is most of the cost.)"""
+    mm = [c * 1000.0 for c in np.asarray(fixation_point, float).reshape(3).tolist()]
+    if not all(math.isfinite(c) for c in mm):
+        return int(pose_keys(np.asarray(fixation_point, float).reshape(1, 3))[0])
+    x, y, z = (min(max(round(c), -49_999), 49_999) + 50_000 for c in mm)
+    return (x * 100_000 + y) * 100_000 + z
 
 
 def pose_keys(fixation_points: np.ndarray) -> np.ndarray:
