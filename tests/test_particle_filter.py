@@ -102,6 +102,19 @@ def test_update_is_pure(model):
     assert new is not b
 
 
+def test_mean_and_position3_are_computed_once_read_only_and_per_belief(model):
+    rng = np.random.default_rng(4)
+    b = birth(1, "object", TRUTH, TABLE_Z, TRUTH3, model, 500, rng, 0.0)
+    assert b.mean is b.mean and b.position3 is b.position3
+    assert b.mean.tobytes() == (b.weights @ b.particles).tobytes()
+    assert b.position3.tobytes() == np.append(b.weights @ b.particles, TABLE_Z).tobytes()
+    with pytest.raises(ValueError):
+        b.mean[0] = 0.0
+    moved = update(b, TRUTH + 0.002, TRUTH3, model, rng)
+    assert moved.mean.tobytes() == (moved.weights @ moved.particles).tobytes()
+    assert not np.array_equal(moved.mean, b.mean)
+
+
 def test_unexplained_observation_reseeds_around_it():
     model = _sharp_everywhere()
     rng = np.random.default_rng(4)

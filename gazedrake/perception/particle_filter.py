@@ -22,6 +22,7 @@ and the clock. All randomness comes from the ``numpy.random.Generator`` passed i
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Iterable, Sequence
 
@@ -48,7 +49,8 @@ class EntityBelief:
     ``weights`` sum to one. ``last_seen`` is when it was last observed (or held,
     or released); ``last_diffused`` is when the unseen-diffusion clock last
     restarted. ``held`` marks an object in a hand: its particles sit at the palm.
-    Treat the arrays as read-only: the functions below build new beliefs.
+    Treat the arrays as read-only: the functions below build new beliefs
+    (and ``mean`` and ``position3`` are computed once per belief).
     """
 
     entity_id: int
@@ -75,10 +77,12 @@ class EntityBelief:
     def n_particles(self) -> int:
         return self.weights.size
 
-    @property
+    @functools.cached_property
     def mean(self) -> np.ndarray:
-        """Weighted mean (2,)."""
-        return self.weights @ self.particles
+        """Weighted mean (2,), read-only. Computed once per belief: the
+        decisions ask a belief for it many times (a trial's ~700 beliefs
+        some 14,000 times)."""
+        return _readonly(self.weights @ self.particles)
 
     @property
     def covariance(self) -> np.ndarray:
@@ -86,10 +90,15 @@ class EntityBelief:
         centred = self.particles - self.mean
         return (centred * self.weights[:, None]).T @ centred
 
-    @property
+    @functools.cached_property
     def position3(self) -> np.ndarray:
-        """Mean centre in 3-D, (x, y, height)."""
-        return np.append(self.mean, self.height)
+        """Mean centre in 3-D, (x, y, height), read-only; computed once per belief."""
+        return _readonly(np.append(self.mean, self.height))
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 MAX_POSES_REMEMBERED = 16
