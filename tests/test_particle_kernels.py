@@ -154,7 +154,7 @@ def test_roughen_refuses_a_cloud_without_a_positive_definite_covariance_as_numpy
     collinear = np.column_stack([np.array([-1e7, 1e7, 0.0]), np.array([-1e7, 1e7, 0.0])])
     with pytest.raises(np.linalg.LinAlgError):
         reference.roughen(collinear, np.random.default_rng(0))
-    with pytest.raises(ValueError, match="positive definite"):
+    with pytest.raises(np.linalg.LinAlgError, match="positive definite"):
         roughen(collinear, np.random.default_rng(0))
 
 

@@ -22,6 +22,10 @@ import math
 import numba
 import numpy as np
 
+LinAlgError = np.linalg.LinAlgError
+"""What ``np.linalg.cholesky`` raised for a covariance that is not
+positive definite; ``roughened`` raises it too."""
+
 _PAIRWISE_BLOCK = 128
 """numpy's PW_BLOCKSIZE: rows up to this long are summed in eight running sums."""
 
@@ -187,8 +191,8 @@ def roughened(particles, normals, h, a):
     """Rows of equal-weight particles (R, P, 2) shrunk towards their mean
     and spread by their covariance: a x + (1 - a) mean + h L z, L the
     Cholesky factor of the particles' (population) covariance plus 1e-12 I
-    and z the standard normals (R, P, 2). ValueError if a covariance is not
-    positive definite."""
+    and z the standard normals (R, P, 2). LinAlgError (a ValueError) if a
+    covariance is not positive definite, as ``np.linalg.cholesky``."""
     n_rows, n, _ = particles.shape
     out = np.empty_like(particles)
     for r in range(n_rows):
@@ -212,12 +216,12 @@ def roughened(particles, normals, h, a):
         cxy = cxy / n + 0.0
         cyy = cyy / n + 1e-12
         if not cxx > 0:
-            raise ValueError("roughening needs a positive definite covariance")
+            raise LinAlgError("roughening needs a positive definite covariance")
         l11 = math.sqrt(cxx)
         l21 = cxy * (1.0 / l11)
         pivot = cyy - l21 * l21
         if not pivot > 0:
-            raise ValueError("roughening needs a positive definite covariance")
+            raise LinAlgError("roughening needs a positive definite covariance")
         l22 = math.sqrt(pivot)
         for p in range(n):
             z0 = normals[r, p, 0]
