@@ -4,8 +4,8 @@
 the bit, over random queries and the edge cases (an entity at the eye, a
 gaze straight down, an entity right behind the gaze (theta_o = -pi wraps
 to pi), features exactly on bin edges, coordinates whose squares
-overflow, every broadcast of the query rows, grids with fewer and more
-edges than the kernels compare in straight-line code)."""
+overflow, every broadcast of the query rows, grids of one cell and with
+a feature of many edges)."""
 
 import numpy as np
 import particle_reference as reference
@@ -33,7 +33,9 @@ def _model(edges, seed=0):
                             shared_fractions=rng.uniform(0.0, 1.0, base.n_cells))
 
 
-MODELS = {"default": _model(default_bin_edges()), "wide": _model(WIDE_EDGES, 1)}
+ONE_CELL_EDGES = (np.array([-2.0, 2.0]),) * 4 + (np.array([0.0, 3.0]),)   # no interior edge at all
+
+MODELS = {"default": _model(default_bin_edges()), "wide": _model(WIDE_EDGES, 1), "one_cell": _model(ONE_CELL_EDGES, 2)}
 
 
 def _edge_positions(model):

@@ -24,9 +24,10 @@ def padded_edges(bin_edges) -> tuple:
     W, padded with NaN (at or below no value): the form the kernels bin
     with. Tuples, not an array, so that each W compiles to comparisons in
     straight-line code (a loop of run-time length over an array row takes
-    as long as the features themselves)."""
+    as long as the features themselves). W is at least 1: numba types no
+    empty tuple here."""
     interior = [tuple(float(e) for e in np.asarray(edges, dtype=float)[1:-1]) for edges in bin_edges]
-    width = max(len(e) for e in interior)
+    width = max(1, *(len(e) for e in interior))
     return tuple(e + (math.nan,) * (width - len(e)) for e in interior)
 
 
