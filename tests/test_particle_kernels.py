@@ -61,7 +61,9 @@ def test_pairwise_sum_is_numpys(n):
     rng = np.random.default_rng(n)
     for scale in (1e-300, 1.0, 1e300):
         values = rng.normal(0.0, scale, n) * 10.0 ** rng.integers(-8, 8, n)
-        assert _bits(particle_kernels._pairwise_sum(values, 0, n)) == _bits(np.sum(values))
+        with np.errstate(over="ignore"):  # sums near 1e308 may overflow, in both alike
+            expected = np.sum(values)
+        assert _bits(particle_kernels._pairwise_sum(values, 0, n)) == _bits(expected)
 
 
 @pytest.mark.parametrize("n", LENGTHS)
