@@ -48,6 +48,8 @@ TARGETS = (
     ("Fig. 5 study on 2 cores", "study", "wall_s", "<=", 600.0, "s"),
     ("reward decision median, 10 entities", "gaze",
      "reward_decide_10_entities_median_ms", "<=", 1.0, "ms"),
+    ("reward_horizon decision median, 10 entities", "gaze",
+     "reward_horizon_decide_10_entities_median_ms", "<=", 2.0, "ms"),
     ("particle-filter update per sighting, 10 entities", "perception",
      "observe_per_entity_us", "<=", 100.0, "us"),
     ("3600 s trial RSS growth after the first minute", "long_trial",

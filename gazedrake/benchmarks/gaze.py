@@ -5,8 +5,11 @@ Figures: median and 95th percentile (ms) over repeated decisions with 5 and
 belief, 20 imaginary observations, five search points and a synthetic
 405-cell observation model. The right arm is about to grasp an uncertain
 object, the left about to release over its container, so both arms' V^p are
-computed at every candidate. Target: median <= 1 ms at 10 entities. The
-``reach_error`` figure takes the trials' success model (the default 3 mm
+computed at every candidate. Target: median <= 1 ms at 10 entities.
+``reward_horizon`` decides on the same scene with each arm's decision
+after the next (the right arm's release over its container, the left
+arm's grasp of another object; target: median <= 2 ms at 10 entities).
+The ``reach_error`` figure takes the trials' success model (the default 3 mm
 reach error smooths the grasp and release tests) instead of the bare 1 cm
 sensitivity.
 """
@@ -21,7 +24,7 @@ import numpy as np
 
 from gazedrake.arm_model.qmdp import SuccessModel
 from gazedrake.arm_model.smdp import load_q
-from gazedrake.decision.gaze_strategies import GazeProblem, RewardStrategy
+from gazedrake.decision.gaze_strategies import GazeProblem, HorizonRewardStrategy, RewardStrategy
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
@@ -49,7 +52,11 @@ def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: Obser
                for k in range(2, n_entities)]
     to_grasp = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS_ON_TABLE)
     to_release = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
-    arms = (ArmOutlook("right", to_grasp, 2), ArmOutlook("left", to_release, 1))
+    then_release = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
+    arms = (ArmOutlook("right", to_grasp, 2, decision_at=10.0, then_state=then_release, then_entity_id=0,
+                       then_at=14.0),
+            ArmOutlook("left", to_release, 1, decision_at=10.0, then_state=to_grasp,
+                       then_entity_id=min(3, n_entities - 1), then_at=16.0))
     regions = {"right": np.array([[0.45, -0.2, 0.0]]), "left": np.array([[0.45, 0.2, 0.0]])}
     return GazeProblem(
         time=10.0, arms=arms, beliefs=tuple(containers + objects), search_points=SEARCH_POINTS,
@@ -60,12 +67,12 @@ def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: Obser
     )
 
 
-def _decision_ms(problem: GazeProblem, repeats: int) -> tuple[np.ndarray, np.ndarray]:
+def _decision_ms(problem: GazeProblem, repeats: int, strategy=None) -> tuple[np.ndarray, np.ndarray]:
     """Wall and CPU time (ms) of each decision; every call gets a fresh copy of the
     problem, so nothing the problem caches (views, candidates) carries over between
     calls. CPU time counts this process only, so it moves less than wall time when
-    other jobs load the machine."""
-    strategy = RewardStrategy()
+    other jobs load the machine. ``strategy`` defaults to reward's."""
+    strategy = strategy or RewardStrategy()
     strategy.decide(dataclasses.replace(problem))  # warm-up
     wall, cpu = np.empty(repeats), np.empty(repeats)
     for k in range(repeats):
@@ -91,6 +98,9 @@ def run(repeats: int = 100, seed: int = 0) -> dict[str, float]:
     times, cpu = _decision_ms(with_reach_error, repeats)
     figures["reward_decide_10_entities_reach_error_median_ms"] = float(np.median(times))
     figures["reward_decide_10_entities_reach_error_cpu_median_ms"] = float(np.median(cpu))
+    times, cpu = _decision_ms(scene(10, rng, q, model), repeats, HorizonRewardStrategy())
+    figures["reward_horizon_decide_10_entities_median_ms"] = float(np.median(times))
+    figures["reward_horizon_decide_10_entities_cpu_median_ms"] = float(np.median(cpu))
     return figures
 
 
