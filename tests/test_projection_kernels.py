@@ -272,18 +272,24 @@ def test_no_part_in_view_hides_nothing_and_casts_no_ray():
     assert not projection.ArmParts.hidden(parts, u, u, np.ones(10), np.eye(4), INTRINSICS).any()
 
 
-def test_a_box_silhouette_is_the_one_qhull_gives():
-    rng = np.random.default_rng(3)
-    nonempty = 0
-    for _ in range(300):
+def _qhull_box_silhouettes(seed, count, aim_spread):
+    """For ``count`` random boxes on the table seen from a camera aimed
+    near each (``aim_spread`` m off its centre): checks the silhouette
+    against the Qhull one of the reference and yields that one."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
         centre = np.array([rng.uniform(0.15, 0.5), rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1)])
         size = rng.uniform(0.02, 0.15, 3)
-        pose = camera_aimed_at(centre + rng.normal(0.0, 0.05, 3))
+        pose = camera_aimed_at(centre + rng.normal(0.0, aim_spread, 3))
         expected = reference.box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
         got = projection._box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
         np.testing.assert_array_equal(got[0], expected[0])
         np.testing.assert_array_equal(got[1], expected[1])
-        nonempty += len(expected[0]) > 0
+        yield expected
+
+
+def test_a_box_silhouette_is_the_one_qhull_gives():
+    nonempty = sum(len(u) > 0 for u, _ in _qhull_box_silhouettes(3, 300, 0.05))
     assert nonempty > 250
 
 
@@ -330,16 +336,6 @@ def test_a_box_silhouette_is_the_numpy_ones_to_the_pixel(spread):
 
 
 def test_a_box_cut_by_the_image_border_keeps_the_pixels_inside():
-    rng = np.random.default_rng(8)
-    cut = 0
-    for _ in range(200):
-        centre = np.array([rng.uniform(0.15, 0.5), rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1)])
-        size = rng.uniform(0.02, 0.15, 3)
-        pose = camera_aimed_at(centre + rng.normal(0.0, 0.25, 3))
-        expected = reference.box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
-        got = projection._box_pixels(centre, size, pose, INTRINSICS, WIDTH, HEIGHT)
-        np.testing.assert_array_equal(got[0], expected[0])
-        np.testing.assert_array_equal(got[1], expected[1])
-        cut += np.any((expected[0] == 0) | (expected[1] == 0) | (expected[0] == WIDTH - 1)
-                      | (expected[1] == HEIGHT - 1))
+    cut = sum(np.any((u == 0) | (v == 0) | (u == WIDTH - 1) | (v == HEIGHT - 1))
+              for u, v in _qhull_box_silhouettes(8, 200, 0.25))
     assert cut > 30
