@@ -1,4 +1,6 @@
-"""The compiled forward kinematics against numpy, bit for bit."""
+"""The compiled forward kinematics against numpy, within the tolerance of
+a few sums of four products (the kernels sum in their own order, numpy's
+BLAS in its own, with or without fused multiply-adds)."""
 
 import math
 
@@ -12,10 +14,20 @@ ALL_ROWS = (ik.TORSO_ROWS + ik.arm_rows("right") + ik.arm_rows("left")
             + ik.eye_rows("right") + ik.eye_rows("left"))
 
 
-def same_bits(a, b):
-    """Equal shapes and bytes (so -0.0 differs from 0.0)."""
-    a, b = np.asarray(a), np.asarray(b)
-    return a.shape == b.shape and a.tobytes() == b.tobytes()
+RELATIVE = 1e-12
+"""Relative tolerance of a product of a few 4 x 4 matrices of entries of
+order 1 (each entry a sum of four products, rounded ~1e-16 each step)."""
+
+ABSOLUTE = 1e-12
+"""Absolute tolerance (m, or unitless for a rotation) where an entry
+cancels to zero: a pose's translations are below a metre."""
+
+
+def assert_close(got, expected):
+    """Same shape, and equal within RELATIVE and ABSOLUTE."""
+    got, expected = np.asarray(got), np.asarray(expected)
+    assert got.shape == expected.shape
+    np.testing.assert_allclose(got, expected, rtol=RELATIVE, atol=ABSOLUTE)
 
 
 def _nested_dh_transform(row, q):
@@ -54,63 +66,58 @@ def _angles(rng, n):
 
 
 @pytest.mark.parametrize("shapes", [((4, 4), (4, 4)), ((3, 3), (3, 3)),
-                                    ((3, 3), (3, 4)), ((2, 3), (3, 2))])
-def test_fused_matmul_is_numpys_matmul_to_the_bit(shapes):
+                                    ((3, 3), (3, 4)), ((2, 3), (3, 2)), ((5, 3), (3, 1))])
+def test_matmul_is_numpys_matmul(shapes):
     rng = np.random.default_rng(0)
     for _ in range(500):
         a, b = _matrices(rng, shapes[0]), _matrices(rng, shapes[1])
-        assert same_bits(chain_kernels.fused_matmul(a, b), a @ b)
+        assert_close(chain_kernels.matmul(a, b), a @ b)
 
 
-def test_a_plain_sum_of_products_is_not_numpys_matmul():
-    """The premise of ``fused_matmul`` (so the test above can fail):
-    numpy's 4x4 product is not the unfused sum."""
-    rng = np.random.default_rng(1)
-    a, b = rng.standard_normal((2, 200, 4, 4))
-    plain = np.zeros_like(a)
-    for k in range(4):
-        plain = plain + a[:, :, k, None] * b[:, None, k, :]
-    assert not same_bits(plain, a @ b)
+def test_matmul_of_a_zero_matrix_is_zero_and_keeps_nan():
+    zero, nan = np.zeros((4, 4)), np.full((4, 4), np.nan)
+    np.testing.assert_array_equal(chain_kernels.matmul(zero, np.eye(4)), zero)
+    assert np.isnan(chain_kernels.matmul(nan, np.eye(4))).all()
 
 
 @pytest.mark.parametrize("n", [3, 5])
-def test_sum_of_products_is_numpys_dot_to_the_bit(n):
+def test_sum_of_products_is_numpys_dot(n):
     rng = np.random.default_rng(n)
     for _ in range(1000):
         a, b = _matrices(rng, (2, n))
-        assert same_bits(chain_kernels.sum_of_products(a, b), a @ b)
-        assert same_bits(chain_kernels.sum_of_products(a, a), a @ a)
+        assert_close(chain_kernels.sum_of_products(a, b), a @ b)
+        assert_close(chain_kernels.sum_of_products(a, a), a @ a)
 
 
-def test_dh_transform_and_dh_matrix_are_the_nested_numpy_one_to_the_bit():
+def test_dh_transform_and_dh_matrix_are_the_nested_numpy_one():
     rng = np.random.default_rng(2)
     for row in ALL_ROWS:
         for q in _angles(rng, 200):
             expected = _nested_dh_transform(row, q)
-            assert same_bits(ik.dh_transform(row, q), expected)
-            assert same_bits(chain_kernels.dh_matrix(
+            assert_close(ik.dh_transform(row, q), expected)
+            assert_close(chain_kernels.dh_matrix(
                 row.a, row.d, math.cos(row.alpha), math.sin(row.alpha),
                 q + row.offset), expected)
 
 
 @pytest.mark.parametrize("side", ["right", "left"])
-def test_chain_poses_are_the_numpy_products_to_the_bit(side):
+def test_chain_poses_are_the_numpy_products(side):
     """The palm, the eyes and a whole chain, at angles within the limits
     and beyond, zeros included."""
     rng = np.random.default_rng(3)
     arm, head = ik.arm_rows(side)[1:], ik.eye_rows(side)[1:]
     for trial in range(200):
         q_arm = rng.uniform(-3.0, 3.0, 7) if trial else np.zeros(7)
-        assert same_bits(ik.palm_pose_root(side, q_arm), _numpy_chain_pose(
+        assert_close(ik.palm_pose_root(side, q_arm), _numpy_chain_pose(
             ik.H0_ROOT, ik.TORSO_ROWS + ik.arm_rows(side),
             np.concatenate([np.zeros(3), q_arm])))
         q_head = rng.uniform(-1.5, 1.5, 5) if trial else np.zeros(5)
-        assert same_bits(ik.eye_pose_root(side, q_head), _numpy_chain_pose(
+        assert_close(ik.eye_pose_root(side, q_head), _numpy_chain_pose(
             ik.neck_base_root(side), head, q_head))
         frames, last = chain_kernels.chain_frames(
             ik.H0_ROOT, ik.dh_table(arm), q_arm)
-        assert same_bits(last, _numpy_chain_pose(ik.H0_ROOT, arm, q_arm))
-        assert same_bits(frames[3], _numpy_chain_pose(ik.H0_ROOT, arm[:3],
+        assert_close(last, _numpy_chain_pose(ik.H0_ROOT, arm, q_arm))
+        assert_close(frames[3], _numpy_chain_pose(ik.H0_ROOT, arm[:3],
                                                       q_arm[:3]))
 
 

@@ -1,10 +1,15 @@
 """The compiled gaze solve against the numpy code it replaced
-(``gaze_reference``), bit for bit."""
+(``gaze_reference``), within tolerances that follow from each step: a
+residual and its Jacobian are a chain product and a few sums (1e-12); a
+least-squares solve is as good as its matrix's condition allows; a whole
+solve stops once a step moves no joint by 1e-5 rad, and Gauss-Newton's
+last steps shrink fast, so two solves that differ only in rounding end
+within 1e-6 rad of each other."""
 
 import gaze_reference as reference
 import numpy as np
 import pytest
-from test_chain_kernels import same_bits
+from test_chain_kernels import assert_close
 
 from gazedrake.robot import gaze_geometry, gaze_kernels
 
@@ -26,12 +31,23 @@ def _least_squares_cases(rng, n=3000):
         yield a, b
 
 
-def test_least_squares_is_numpys_lstsq_to_the_bit():
+def test_least_squares_is_numpys_lstsq():
+    """Full-rank and rank-deficient systems alike: the minimum-norm
+    solution (a rank-deficient one has many least-squares solutions),
+    to 1e-9 relative to the solution's size (the cases' condition numbers
+    stay below 1e4)."""
     rng = np.random.default_rng(0)
     for a, b in _least_squares_cases(rng):
-        x, info = gaze_kernels.least_squares(gaze_kernels.NUMPY_DGELSD, a, b)
-        assert info == 0
-        assert same_bits(x, np.linalg.lstsq(a, b, rcond=None)[0])
+        expected = np.linalg.lstsq(a, b, rcond=None)[0]
+        got = gaze_kernels.least_squares(a, b)
+        assert got.shape == expected.shape
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 * (1.0 + np.abs(expected).max()))
+
+
+def test_least_squares_of_a_wide_or_zero_system_is_the_minimum_norm_one():
+    a = np.array([[1.0, 1.0]])
+    np.testing.assert_allclose(gaze_kernels.least_squares(a, np.array([2.0])), [1.0, 1.0], rtol=1e-14)
+    np.testing.assert_array_equal(gaze_kernels.least_squares(np.zeros((5, 3)), np.ones(5)), np.zeros(3))
 
 
 def _targets(rng, n):
@@ -69,7 +85,7 @@ def test_analytic_jacobian_matches_finite_differences():
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_pointing_residual_is_the_numpy_one_to_the_bit(seed):
+def test_pointing_residual_is_the_numpy_one(seed):
     rng = np.random.default_rng(seed)
     targets = _targets(rng, 400)
     behind = 0
@@ -77,13 +93,14 @@ def test_pointing_residual_is_the_numpy_one_to_the_bit(seed):
         x = _head_angles(rng)[gaze_geometry.FREE]
         expected_r, expected_jacobian = reference._residual_and_jacobian(x, target)
         r, jacobian = _residual(x, target)
-        assert same_bits(r, expected_r) and same_bits(jacobian, expected_jacobian)
+        assert_close(r, expected_r)
+        assert_close(jacobian, expected_jacobian)
         behind += expected_r[2] != 0.0
     assert 0 < behind < len(targets)
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_solve_head_angles_is_the_numpy_solve_to_the_bit(seed):
+def test_solve_head_angles_is_the_numpy_solve(seed):
     """From rest and from random postures; the unreachable targets make
     the active set hold joints on their bounds."""
     rng = np.random.default_rng(10 + seed)
@@ -91,8 +108,8 @@ def test_solve_head_angles_is_the_numpy_solve_to_the_bit(seed):
     for target in _targets(rng, 200):
         q_start = _head_angles(rng) if rng.random() < 0.8 else None
         expected = reference.solve_head_angles(target, q_start)
-        assert same_bits(gaze_geometry.solve_head_angles(target, q_start),
-                         expected)
+        got = gaze_geometry.solve_head_angles(target, q_start)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6)
         on_bound += np.any((expected == LOWER) | (expected == UPPER))
     assert on_bound > 0
 

@@ -3,46 +3,24 @@
 
 Forward kinematics runs tens of thousands of times a trial (the palm, the
 eyes, the gaze solve), each a few 4x4 numpy products. Here a chain is one
-loop, with the float64 operations of the numpy code in the same order, so
-every bit is the same: a matrix product is the BLAS ``dgemm`` numpy calls
-(a chain of fused multiply-adds over the inner index from +0,
-:func:`_fma`), a matrix-vector product and a dot product are plain sums
-from +0 in index order, as numpy computes them for these sizes
-(``tests/test_chain_kernels.py`` checks them against numpy). A chain's rows
-are given as a table, one row per joint of (a, d, cos alpha, sin alpha,
-offset) (``icub_kinematics.dh_table``). No fast-math flags. Compiled once
-and cached on disk (``cache=True``).
+loop of plain float64 products and sums (no fast-math flags), the numpy
+code's arithmetic up to rounding: ``tests/test_chain_kernels.py`` checks
+each kernel against numpy within a tolerance that a few sums of four
+products allow. A chain's rows are given as a table, one row per joint of
+(a, d, cos alpha, sin alpha, offset) (``icub_kinematics.dh_table``).
+Compiled once and cached on disk (``cache=True``).
 """
 
 import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import cgutils, types
-from numba.extending import intrinsic
-
-
-@intrinsic
-def _fma(typingctx, a, b, c):
-    """``a * b + c`` rounded once (the FMA instruction BLAS kernels use)."""
-    signature = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, sig, args):
-        double = ir.DoubleType()
-        fma = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(double, [double] * 3),
-            "llvm.fma.f64")
-        return builder.call(fma, args)
-
-    return signature, codegen
 
 
 @numba.njit(cache=True)
-def fused_matmul(a, b):
-    """``a @ b`` as numpy's BLAS ``dgemm`` computes it for small float64
-    matrices: each entry a chain of fused multiply-adds from +0 (not for a
-    ``b`` of one column, which numpy multiplies as a vector)."""
+def matmul(a, b):
+    """``a @ b`` of two small float64 matrices, each entry summed over the
+    inner index in order."""
     m, inner = a.shape
     n = b.shape[1]
     out = np.empty((m, n))
@@ -50,7 +28,7 @@ def fused_matmul(a, b):
         for j in range(n):
             total = 0.0
             for k in range(inner):
-                total = _fma(a[i, k], b[k, j], total)
+                total += a[i, k] * b[k, j]
             out[i, j] = total
     return out
 
@@ -74,7 +52,7 @@ def dh_matrix(a, d, cos_alpha, sin_alpha, theta):
 def _next_pose(pose, row, q):
     """``pose`` times the DH matrix of ``row`` (a, d, cos alpha, sin
     alpha, offset) at the angle ``q``."""
-    return fused_matmul(pose, dh_matrix(row[0], row[1], row[2], row[3],
+    return matmul(pose, dh_matrix(row[0], row[1], row[2], row[3],
                                         q + row[4]))
 
 
@@ -102,8 +80,7 @@ def chain_pose(base, rows, q):
 
 @numba.njit(cache=True)
 def sum_of_products(a, b):
-    """``a @ b`` of two vectors as numpy computes it here: in index order
-    from +0, without fused multiply-adds."""
+    """``a @ b`` of two vectors, summed in index order."""
     total = 0.0
     for i in range(len(a)):
         total = total + a[i] * b[i]

@@ -9,7 +9,7 @@ at zero (Gauss-Newton with the chain's analytic Jacobian, a few steps from
 the current posture), and then turns the left eye to the same point
 (vergence, in closed form). A point outside the joint limits gives the
 closest posture the limits allow, never an exception. The solve runs
-compiled (``gaze_kernels``), with the numpy code's bits.
+compiled (``gaze_kernels``).
 """
 
 import numpy as np
@@ -60,13 +60,9 @@ def solve_head_angles(target, q_start=None) -> np.ndarray:
     q_start = np.zeros(6) if q_start is None else np.asarray(q_start, float)
     target = np.asarray(target, float)
     lower, upper = LOWER[FREE], UPPER[FREE]
-    x, info = gaze_kernels.gaze_solve(
-        gaze_kernels.NUMPY_DGELSD, np.clip(q_start[FREE], lower, upper),
-        target, _EYE_BASE["right"], _EYE_ROWS["right"], FREE, EYE_COST, lower,
-        upper, GAUSS_NEWTON_STEPS)
-    if info != 0:
-        raise np.linalg.LinAlgError(
-            "SVD did not converge in Linear Least Squares")
+    x = gaze_kernels.gaze_solve(
+        np.clip(q_start[FREE], lower, upper), target, _EYE_BASE["right"],
+        _EYE_ROWS["right"], FREE, EYE_COST, lower, upper, GAUSS_NEWTON_STEPS)
     q = np.zeros(6)
     q[FREE] = x
     q[5] = _verge_left_eye(q, target)

@@ -3,99 +3,33 @@
 The solve is a projected Gauss-Newton on the right eye's pointing
 residual: a few thousand residuals, Jacobians and least-squares steps a
 trial, each a dozen numpy calls on 3- and 4-vectors. Here the whole solve
-is one compiled call, with the float64 operations of the numpy code in the
-same order (the chain's as ``chain_kernels`` computes them), and each
-step's least squares solved by the very LAPACK call ``np.linalg.lstsq``
-makes, to numpy's own ``dgelsd``: every bit is the numpy code's
-(``tests/test_gaze_kernels.py`` checks it against that code, kept in
-``tests/gaze_reference.py``). No fast-math flags. Compiled once and cached
-on disk (``cache=True``).
+is one compiled call of plain float64 arithmetic (no fast-math flags), each
+step's least squares by numba's own ``np.linalg.lstsq`` (LAPACK's
+``dgelsd`` through SciPy's public bindings, the minimum-norm solution with
+numpy's default cut-off for small singular values).
+``tests/test_gaze_kernels.py`` checks it against the numpy code it
+replaced (``tests/gaze_reference.py``) within tolerances. Compiled once
+and cached on disk (``cache=True``).
 """
 
-import ctypes
 import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
-from numpy.linalg import _umath_linalg
 
-from gazedrake.robot.chain_kernels import chain_frames, fused_matmul, sum_of_products
-
-
-def _numpy_lapack_address(routine):
-    """Address of a LAPACK routine in the library numpy's own ``linalg``
-    calls (64-bit integers), so a kernel solves exactly as numpy does."""
-    library = ctypes.CDLL(_umath_linalg.__file__)
-    for name in (f"scipy_{routine}_64_", f"{routine}_64_"):
-        if hasattr(library, name):
-            return ctypes.cast(getattr(library, name), ctypes.c_void_p).value
-    raise ImportError(f"numpy's LAPACK has no 64-bit-integer {routine}")
-
-
-NUMPY_DGELSD = _numpy_lapack_address("dgelsd")
-"""numpy's ``dgelsd``, the LAPACK driver of ``np.linalg.lstsq``."""
-
-
-@intrinsic
-def _call_dgelsd(typingctx, address, m, n, nrhs, a, lda, b, ldb, s, rcond,
-                 rank, work, lwork, iwork, info):
-    """Calls the Fortran ``dgelsd`` at ``address``; the other arguments
-    are the addresses of its 14 arguments (Fortran passes by reference)."""
-    arguments = (m, n, nrhs, a, lda, b, ldb, s, rcond, rank, work, lwork,
-                 iwork, info)
-    signature = types.void(address, *arguments)
-
-    def codegen(context, builder, sig, args):
-        pointer = ir.IntType(8).as_pointer()
-        function = builder.inttoptr(args[0], ir.FunctionType(
-            ir.VoidType(), [pointer] * len(arguments)).as_pointer())
-        builder.call(function, [builder.inttoptr(a, pointer)
-                                for a in args[1:]])
-        return context.get_dummy_value()
-
-    return signature, codegen
+from gazedrake.robot.chain_kernels import chain_frames, matmul, sum_of_products
 
 
 @numba.njit(cache=True)
-def _dgelsd(address, ints, a_columns, x, singular_values, rcond, work, iwork):
-    """One ``dgelsd`` call; ``ints`` holds its integer arguments m, n,
-    nrhs, lda, ldb, rank, lwork, info. The arrays are this function's
-    arguments so that they live until the call returns."""
-    _call_dgelsd(address, ints[0:].ctypes.data, ints[1:].ctypes.data,
-                 ints[2:].ctypes.data, a_columns.ctypes.data,
-                 ints[3:].ctypes.data, x.ctypes.data, ints[4:].ctypes.data,
-                 singular_values.ctypes.data, rcond.ctypes.data,
-                 ints[5:].ctypes.data, work.ctypes.data,
-                 ints[6:].ctypes.data, iwork.ctypes.data,
-                 ints[7:].ctypes.data)
-
-
-@numba.njit(cache=True)
-def least_squares(dgelsd, a, b):
-    """``np.linalg.lstsq(a, b, rcond=None)[0]`` for an (m, n) matrix with
-    m >= n and one right-hand side, and LAPACK's ``info`` (0: solved): the
-    calls numpy makes, workspace query included, with its arguments, to
-    its own ``dgelsd`` (at the address ``dgelsd``)."""
+def least_squares(a, b):
+    """``np.linalg.lstsq(a, b, rcond=None)[0]`` for an (m, n) matrix and
+    one right-hand side: the minimum-norm least-squares solution, singular
+    values below ``eps * max(m, n)`` times the largest taken as zero.
+    Raises ``np.linalg.LinAlgError`` for a matrix with a NaN or an
+    infinity, or where the SVD does not converge."""
     m, n = a.shape
-    ints = np.array([m, n, 1, m, m, 0, -1, 0], dtype=np.int64)
-    a_columns = np.empty(m * n)  # column-major, as Fortran reads it
-    for j in range(n):
-        for i in range(m):
-            a_columns[j * m + i] = a[i, j]
-    x = b.copy()
-    singular_values = np.empty(n)
-    rcond = np.array([np.finfo(np.float64).eps * m])
-    work, iwork = np.empty(1), np.empty(1, dtype=np.int64)
-    _dgelsd(dgelsd, ints, a_columns, x, singular_values, rcond, work, iwork)
-    if ints[7] == 0:
-        ints[6] = np.int64(work[0])
-        work, iwork = np.empty(ints[6]), np.empty(iwork[0], dtype=np.int64)
-        _dgelsd(dgelsd, ints, a_columns, x, singular_values, rcond, work,
-                iwork)
-    return x[:n].copy(), ints[7]
+    rcond = np.finfo(np.float64).eps * max(m, n)
+    return np.linalg.lstsq(np.ascontiguousarray(a), b, rcond)[0]
 
 
 @numba.njit(cache=True)
@@ -137,8 +71,7 @@ def pointing_residual(x, target, base, rows, free, eye_cost):
         turn[1, j] = axis[2] * lever[0] - axis[0] * lever[2]
         turn[2, j] = axis[0] * lever[1] - axis[1] * lever[0]
     jacobian = np.zeros((5, len(free)))
-    jacobian[:3] = fused_matmul(fused_matmul(minus_projector,
-                                             eye[:3, :3].T.copy()), turn)
+    jacobian[:3] = matmul(matmul(minus_projector, eye[:3, :3].T.copy()), turn)
     if not behind:
         jacobian[2] = 0.0
     jacobian[3, 2] = jacobian[4, 3] = eye_cost
@@ -146,10 +79,10 @@ def pointing_residual(x, target, base, rows, free, eye_cost):
 
 
 @numba.njit(cache=True)
-def bounded_step(dgelsd, jacobian, r, x, lower, upper):
+def bounded_step(jacobian, r, x, lower, upper):
     """The Gauss-Newton step ``lstsq(jacobian, -r)`` with the variables
     that sit on a bound and would leave the box held fixed (a simple active
-    set), and LAPACK's ``info``."""
+    set)."""
     n = len(x)
     free = np.ones(n, dtype=np.bool_)
     delta = np.zeros(n)
@@ -157,16 +90,13 @@ def bounded_step(dgelsd, jacobian, r, x, lower, upper):
         columns = np.flatnonzero(free)
         delta = np.zeros(n)
         if len(columns) > 0:
-            solution, info = least_squares(dgelsd, jacobian[:, columns].copy(), -r)
-            if info != 0:
-                return delta, info
-            delta[columns] = solution
+            delta[columns] = least_squares(jacobian[:, columns], -r)
         blocked = free & (((x <= lower) & (delta < 0.0))
                           | ((x >= upper) & (delta > 0.0)))
         if not blocked.any():
             break
         free &= ~blocked
-    return delta, 0
+    return delta
 
 
 @numba.njit(cache=True)
@@ -179,17 +109,15 @@ def _clip(values, lower, upper):
 
 
 @numba.njit(cache=True)
-def gaze_solve(dgelsd, x, target, base, rows, free, eye_cost, lower, upper,
+def gaze_solve(x, target, base, rows, free, eye_cost, lower, upper,
                iterations):
     """The free joints that minimise ``|pointing_residual|^2`` within the
     bounds, by Gauss-Newton steps from ``x`` projected onto the box, halving
     a step that does not reduce the cost, until a step moves no joint by
-    more than 1e-5 rad; and LAPACK's ``info`` (0: every step solved)."""
+    more than 1e-5 rad."""
     r, jacobian = pointing_residual(x, target, base, rows, free, eye_cost)
     for _ in range(iterations):
-        delta, info = bounded_step(dgelsd, jacobian, r, x, lower, upper)
-        if info != 0:
-            return x, info
+        delta = bounded_step(jacobian, r, x, lower, upper)
         cost = sum_of_products(r, r)
         improved = False
         for _ in range(10):
@@ -206,7 +134,7 @@ def gaze_solve(dgelsd, x, target, base, rows, free, eye_cost, lower, upper,
         x, r, jacobian = candidate, r_candidate, j_candidate
         if converged:
             break
-    return x, 0
+    return x
 
 
 @numba.njit(cache=True)

@@ -8,8 +8,7 @@ Everything here is expressed in the iCub *root* frame (x backward, y right,
 z up); :data:`X_WORLD_ROOT` maps it into the project's world frame
 (x forward, y left, z up, same origin).
 
-The chains are multiplied out by the compiled ``chain_kernels`` (the
-numpy products' bits). This module is the single source of the humanoid's
+The chains are multiplied out by the compiled ``chain_kernels``. This module is the single source of the humanoid's
 geometry: ``humanoid_model`` turns these rows into the URDF that Drake loads.
 """
 
