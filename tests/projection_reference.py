@@ -122,9 +122,10 @@ def sphere_cone(centre, radius, camera_pose_world, intrinsics):
 
 
 def sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
-                  height):
+                  height, slack=0.0):
     """``projection._sphere_pixels`` in numpy: the rays of the whole pixel
-    box, then one matrix product with the cone's axis."""
+    box, then one matrix product with the cone's axis; ``slack`` widens
+    (positive) or narrows the cone's cosine test."""
     cone = sphere_cone(centre, radius, camera_pose_world, intrinsics)
     if cone is None:
         return np.empty(0), np.empty(0)
@@ -133,14 +134,15 @@ def sphere_pixels(centre, radius, camera_pose_world, intrinsics, width,
     if len(u) == 0:
         return u, v
     rays = _rays(u, v, camera_pose_world, intrinsics)
-    inside = rays @ np.array(axis) >= cos_cone
+    inside = rays @ np.array(axis) >= cos_cone - slack
     return u[inside], v[inside]
 
 
-def box_pixels(centre, size, camera_pose_world, intrinsics, width, height):
+def box_pixels(centre, size, camera_pose_world, intrinsics, width, height, slack=0.0):
     """``projection._box_pixels`` in numpy, with the hull from Qhull
     (``scipy.spatial.ConvexHull``), as before the monotone chain and the
-    compiled pixel test."""
+    compiled pixel test; ``slack`` (pixels) grows (positive) or shrinks
+    the hull."""
     from scipy.spatial import ConvexHull
 
     uv, depth = _project(_box_corners(centre, size), camera_pose_world, intrinsics)
@@ -150,7 +152,8 @@ def box_pixels(centre, size, camera_pose_world, intrinsics, width, height):
     if len(u) == 0:
         return u, v
     equations = ConvexHull(uv).equations
-    inside = np.all(equations[:, 0, None] * u + equations[:, 1, None] * v + equations[:, 2, None] <= 1e-9, axis=0)
+    inside = np.all(equations[:, 0, None] * u + equations[:, 1, None] * v + equations[:, 2, None] <= 1e-9 + slack,
+                    axis=0)
     return u[inside], v[inside]
 
 
@@ -281,10 +284,11 @@ def _box_corners(centre, size):
 
 
 def box_pixels_by_chain(centre, size, camera_pose_world, intrinsics, width,
-                        height):
+                        height, slack=0.0):
     """``projection._box_pixels`` as numpy and Python had it: the corners
     projected by numpy, the monotone chain in Python
-    (``_hull_equations``), the pixel test compiled."""
+    (``_hull_equations``), the pixel test compiled; ``slack`` (pixels)
+    grows (positive) or shrinks the hull."""
     uv, depth = _project(_box_corners(centre, size), camera_pose_world,
                          intrinsics)
     if np.any(depth <= 1e-3):
@@ -292,7 +296,10 @@ def box_pixels_by_chain(centre, size, camera_pose_world, intrinsics, width,
     (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
     if u1 < 0 or v1 < 0 or u0 > width - 1 or v0 > height - 1:   # wholly outside the image
         return np.empty(0), np.empty(0)
-    return kernels.hull_silhouette(u0, v0, u1, v1, _hull_equations(uv), width, height)
+    equations = _hull_equations(uv)
+    equations[:, 2] -= slack
+    return kernels.hull_silhouette(u0 - abs(slack), v0 - abs(slack), u1 + abs(slack), v1 + abs(slack), equations,
+                                   width, height)
 
 
 def _cross(o, a, b) -> float:

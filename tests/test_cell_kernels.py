@@ -35,12 +35,12 @@ def _points(rng, n):
 
 
 @pytest.mark.parametrize("seed", range(20))
-def test_directions_are_the_numpy_ones_bit_for_bit(seed):
+def test_directions_are_the_numpy_ones(seed):
     points = _points(np.random.default_rng(seed), 2000)
     theta, phi, r = np.empty(2000), np.empty(2000), np.empty(2000)
     cell_kernels._directions(EYE, points, theta, phi, r)
     for mine, expected in zip((theta, phi, r), reference_directions(EYE, points)):
-        assert mine.tobytes() == expected.tobytes()
+        np.testing.assert_allclose(mine, expected, rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.parametrize("seed", range(10))

@@ -1,7 +1,9 @@
 """The observation model's compiled cell lookup and log-likelihood
 (``likelihood_kernels``) against the numpy code they replaced
-(``particle_reference``): the same cells and the same log-likelihoods to
-the bit, over random queries and the edge cases (an entity at the eye, a
+(``particle_reference``): the same cells, and log-likelihoods within a
+relative 1e-12 (a few products, an ``atan2`` and a ``log``, whose last
+bits differ between libm and numpy's own vectorised versions), over
+random queries and the edge cases (an entity at the eye, a
 gaze straight down, an entity right behind the gaze (theta_o = -pi wraps
 to pi), features exactly on bin edges, coordinates whose squares
 overflow, every broadcast of the query rows, grids of one cell and with
@@ -64,10 +66,14 @@ def _fixations(rng, n):
     return rows
 
 
-def _assert_bits(got, expected):
+def _assert_same(got, expected):
+    """Same dtype and shape; integers (cells) equal, floats within a
+    relative 1e-12 (NaN and infinities where numpy has them)."""
     assert got.dtype == expected.dtype and got.shape == expected.shape
-    np.testing.assert_array_equal(got.view(np.int64) if got.dtype == float else got,
-                                  expected.view(np.int64) if expected.dtype == float else expected)
+    if got.dtype == float:
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=0)
+    else:
+        np.testing.assert_array_equal(got, expected)
 
 
 @pytest.mark.parametrize("name", MODELS)
@@ -78,7 +84,7 @@ def test_cells_are_the_numpy_ones_for_every_broadcast(name, seed):
     fixations = _fixations(rng, positions.shape[0])
     for fix, pos in ((fixations, positions), (fixations[5], positions), (fixations[:1], positions),
                      (fixations, positions[7]), (fixations[0], positions[0]), (fixations[:1], positions[:0])):
-        _assert_bits(model.cell_index(fix, pos), reference.cell_index(model, fix, pos))
+        _assert_same(model.cell_index(fix, pos), reference.cell_index(model, fix, pos))
 
 
 def test_an_entity_right_behind_the_gaze_wraps_to_plus_pi():
@@ -88,7 +94,7 @@ def test_an_entity_right_behind_the_gaze_wraps_to_plus_pi():
     fixation = EYE + [0.0, 0.3, -0.3]
     behind = EYE + [0.0, -0.3, -0.3]
     got = model.cell_index(fixation, behind)
-    _assert_bits(got, reference.cell_index(model, fixation, behind))
+    _assert_same(got, reference.cell_index(model, fixation, behind))
     assert np.unravel_index(got[0], model.shape)[2] == model.shape[2] - 1
 
 
@@ -105,7 +111,7 @@ def test_log_likelihoods_are_the_numpy_ones_for_every_broadcast(name, seed):
                           (observations, fixations[:1], positions), (observations[:1], fixations, positions),
                           (observations[8], fixations[8], positions[8]), (observations, fixations, positions[9]),
                           (observations[:0], fixations[:1], positions[:0])):
-        _assert_bits(model.log_likelihood(obs, fix, pos), reference.log_likelihood(model, obs, fix, pos))
+        _assert_same(model.log_likelihood(obs, fix, pos), reference.log_likelihood(model, obs, fix, pos))
 
 
 def test_far_off_and_non_finite_observations_give_what_numpy_gave():
@@ -114,7 +120,7 @@ def test_far_off_and_non_finite_observations_give_what_numpy_gave():
     observations = np.array([[1e300, 0.0], [np.nan, 0.0], [np.inf, 0.0], [0.0, -np.inf]])
     got = model.log_likelihood(observations, EYE + [0.3, 0, -0.3], position)
     assert got[0] == -np.inf and np.isnan(got[1])
-    _assert_bits(got, reference.log_likelihood(model, observations, EYE + [0.3, 0, -0.3], position))
+    _assert_same(got, reference.log_likelihood(model, observations, EYE + [0.3, 0, -0.3], position))
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -145,9 +151,9 @@ def test_log_likelihood_in_given_cells_is_the_one_it_looks_up():
     fixation = np.array([0.3, 0.05, 0.02])
     observations = positions[:, :2] + rng.normal(0.0, 0.02, (700, 2))
     cells = model.cell_index(fixation, positions)
-    _assert_bits(model.log_likelihood(observations, fixation, positions, cells=cells),
+    _assert_same(model.log_likelihood(observations, fixation, positions, cells=cells),
                  reference.log_likelihood(model, observations, fixation, positions))
-    _assert_bits(model.log_likelihood(observations[0], fixation, positions, cells=cells),
+    _assert_same(model.log_likelihood(observations[0], fixation, positions, cells=cells),
                  reference.log_likelihood(model, observations[0], fixation, positions))
     with pytest.raises(ValueError, match="one cell per query"):
         model.log_likelihood(observations, fixation, positions, cells=cells[:-1])

@@ -1,4 +1,9 @@
-"""The compiled field-of-view test against the numpy expressions it replaced, bit for bit."""
+"""The compiled field-of-view test against the numpy expressions it replaced.
+
+Camera frames agree within a relative 1e-12. A point's answer is the
+numpy one but on the very border of the view, where a sum one rounding off
+may fall either way: the compiled answer lies between the numpy test's
+with the view narrowed and widened by ``SLACK``."""
 
 import numpy as np
 import pytest
@@ -6,6 +11,9 @@ import pytest
 from gazedrake.perception.field_of_view import camera_axes, in_field_of_view
 
 FOV_Y, ASPECT = 50.0, 320 / 240
+
+SLACK = 1e-12
+"""Rounding slack (m) of a camera coordinate of a point within metres."""
 
 
 def reference_camera_axes(eye, fixations):
@@ -23,23 +31,24 @@ def reference_camera_axes(eye, fixations):
     return np.stack([x, y, z], axis=1)
 
 
-def reference_in_field_of_view(eye, fixations, points, fov_y_deg, aspect, radius=0.0):
-    """The numpy field-of-view test before it was compiled, (C, N)."""
+def reference_in_field_of_view(eye, fixations, points, fov_y_deg, aspect, radius=0.0, slack=0.0):
+    """The numpy field-of-view test before it was compiled, (C, N); with
+    each bound widened by ``slack`` (m; negative: narrowed)."""
     axes = reference_camera_axes(eye, fixations)
     x, y, z = np.einsum("cij,nj->icn", axes, np.atleast_2d(points) - eye)
     tan_y = np.tan(np.radians(fov_y_deg) / 2.0)
     tan_x = aspect * tan_y
-    inside = (z > 0.0) & (np.abs(x) <= tan_x * z) & (np.abs(y) <= tan_y * z)
+    inside = (z > -slack) & (np.abs(x) <= tan_x * z + slack) & (np.abs(y) <= tan_y * z + slack)
     if radius > 0.0:
-        inside &= ((np.abs(x) <= tan_x * z - radius * np.hypot(1.0, tan_x))
-                   & (np.abs(y) <= tan_y * z - radius * np.hypot(1.0, tan_y)))
+        inside &= ((np.abs(x) <= tan_x * z - radius * np.hypot(1.0, tan_x) + slack)
+                   & (np.abs(y) <= tan_y * z - radius * np.hypot(1.0, tan_y) + slack))
     return inside
 
 
 def _scene(rng, n_fixations, n_points):
     """An eye, fixations (one straight down when there are several) and
     points half of them on the image border of the first fixation, where a
-    last-bit difference in the camera coordinates flips the answer."""
+    rounding difference in the camera coordinates flips the answer."""
     eye = rng.normal(0.0, 0.3, 3)
     fixations = eye + rng.normal(0.0, 0.5, (n_fixations, 3))
     if n_fixations > 1:
@@ -57,12 +66,16 @@ def _scene(rng, n_fixations, n_points):
 
 @pytest.mark.parametrize("seed", range(40))
 @pytest.mark.parametrize("radius", [0.0, 0.02])
-def test_in_field_of_view_is_the_numpy_test_bit_for_bit(seed, radius):
+def test_in_field_of_view_is_the_numpy_test(seed, radius):
     rng = np.random.default_rng(seed)
     eye, fixations, points = _scene(rng, int(rng.integers(1, 12)), int(rng.integers(1, 80)))
-    expected = reference_in_field_of_view(eye, fixations, points, FOV_Y, ASPECT, radius)
-    assert np.array_equal(in_field_of_view(eye, fixations, points, FOV_Y, ASPECT, radius), expected)
-    assert np.array_equal(in_field_of_view(eye, fixations[0], points, FOV_Y, ASPECT, radius), expected[0])
+    surely = reference_in_field_of_view(eye, fixations, points, FOV_Y, ASPECT, radius, -SLACK)
+    maybe = reference_in_field_of_view(eye, fixations, points, FOV_Y, ASPECT, radius, SLACK)
+    for got, inner, outer in ((in_field_of_view(eye, fixations, points, FOV_Y, ASPECT, radius), surely, maybe),
+                              (in_field_of_view(eye, fixations[0], points, FOV_Y, ASPECT, radius), surely[0],
+                               maybe[0])):
+        assert got.shape == inner.shape
+        assert np.all(got[inner]) and not np.any(got[~outer])
 
 
 def test_the_border_scene_puts_points_on_both_sides_of_the_border():
@@ -74,10 +87,11 @@ def test_the_border_scene_puts_points_on_both_sides_of_the_border():
 
 
 @pytest.mark.parametrize("seed", range(20))
-def test_camera_axes_are_the_numpy_frames_bit_for_bit(seed):
+def test_camera_axes_are_the_numpy_frames(seed):
     rng = np.random.default_rng(seed)
     eye, fixations, _ = _scene(rng, int(rng.integers(1, 12)), 1)
-    assert camera_axes(eye, fixations).tobytes() == reference_camera_axes(eye, fixations).tobytes()
+    np.testing.assert_allclose(camera_axes(eye, fixations), reference_camera_axes(eye, fixations), rtol=1e-12,
+                               atol=1e-15)
 
 
 def test_a_fixation_at_the_eye_is_refused():

@@ -5,11 +5,11 @@ A reward decision looks up the model cell of every (candidate fixation,
 particle) pair, about 10 x 500 per entity. The five features of a pair
 separate into the gaze's direction and the entity's, so the lookup needs
 C + P directions and one loop over the C x P pairs that bins them, both
-here (``point_pair_cells``). No fast-math flags: every operation is the
-numpy expression's own, in float64, so the cells are those of
-``ObservationModel.cell_index`` (``tests/test_observation_model.py``
-checks it, edge cases included; ``tests/test_cell_kernels.py`` pins the
-directions against the numpy expressions they replaced). Compiled once and
+here (``point_pair_cells``). Plain float64 arithmetic, no fast-math flags;
+the cells are those of ``ObservationModel.cell_index``
+(``tests/test_observation_model.py`` checks it, edge cases included;
+``tests/test_cell_kernels.py`` checks the directions against the numpy
+expressions they replaced, within a relative 1e-12). Compiled once and
 cached on disk (``cache=True``).
 """
 

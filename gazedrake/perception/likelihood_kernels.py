@@ -4,13 +4,12 @@ an observation in it (``ObservationModel.log_likelihood``).
 
 The particle filter asks both for every particle of every entity seen,
 500 per sighting: as numpy expressions that is some forty passes over
-small arrays, each paying numpy's call overhead; here it is one loop. No
-fast-math flags: every operation is the numpy expression's own, in the same
-order and in float64 (``math.atan2`` and ``math.sqrt`` are the C library's,
-as numpy's are; a division by zero follows numpy's rules,
-``error_model="numpy"``), so cells and log-likelihoods are the same to the bit
-(``tests/test_likelihood_kernels.py`` checks them against the numpy code
-they replaced, edge cases included). Compiled once and cached on disk.
+small arrays, each paying numpy's call overhead; here it is one loop of
+plain float64 arithmetic (no fast-math flags; a division by zero follows
+numpy's rules, ``error_model="numpy"``). ``tests/test_likelihood_kernels.py``
+checks cells and log-likelihoods against the numpy code they replaced,
+edge cases included, within stated tolerances. Compiled once and cached on
+disk.
 """
 
 import math

@@ -4,17 +4,13 @@ roughening.
 
 Each is a handful of passes over a few rows of 500 particles; as numpy
 expressions that is tens of calls per sighting, whose overhead is most of
-the filter's time. Here each step is one loop. No fast-math flags: every
-operation is the numpy expression's own, in the same order and in float64,
-and with numpy's rules for a division by zero (``error_model="numpy"``),
-so the results are the same to the bit (``tests/test_particle_kernels.py``
-checks each kernel against the numpy code it replaced). Where numpy's order
-is its own, it is reproduced: a sum over a row is numpy's pairwise
-summation (``_pairwise_sum``), a mean or an ``einsum`` over particles is a
-running sum, the Cholesky factor is LAPACK's (the off-diagonal times the
-reciprocal of the pivot). The random draws stay with the caller, so the
-generator gives the same numbers in the same order. Compiled once and
-cached on disk.
+the filter's time. Here each step is one loop of plain float64 arithmetic
+(sums in order, no fast-math flags), with numpy's rules for a division by
+zero (``error_model="numpy"``). ``tests/test_particle_kernels.py`` checks
+each kernel against the numpy code it replaced (``particle_reference``)
+within the tolerance of a sum of a few hundred terms. The random draws
+stay with the caller, so the generator gives the same numbers in the same
+order. Compiled once and cached on disk.
 """
 
 import math
@@ -26,70 +22,14 @@ LinAlgError = np.linalg.LinAlgError
 """What ``np.linalg.cholesky`` raised for a covariance that is not
 positive definite; ``roughened`` raises it too."""
 
-_PAIRWISE_BLOCK = 128
-"""numpy's PW_BLOCKSIZE: rows up to this long are summed in eight running sums."""
-
-
 @numba.njit(cache=True, error_model="numpy")
-def _block_sum(values, start, n):
-    """numpy's sum of a block of at most _PAIRWISE_BLOCK values: a running
-    sum below eight, else eight interleaved running sums added as a tree,
-    then the rest one by one."""
-    if n < 8:
-        total = 0.0
-        for i in range(start, start + n):
-            total += values[i]
-        return total
-    r = values[start:start + 8].copy()
-    i = 8
-    while i < n - n % 8:
-        for k in range(8):
-            r[k] += values[start + i + k]
-        i += 8
-    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
-    while i < n:
-        total += values[start + i]
-        i += 1
+def _row_sum(values):
+    """Sum of a row, in order (a few hundred positive terms: a relative
+    error of at most a few hundred roundings)."""
+    total = 0.0
+    for x in values:
+        total += x
     return total
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _pairwise_sum(values, start, n):
-    """Sum of ``values[start:start + n]`` in numpy's pairwise order (its
-    ``pairwise_sum``, the order of ``np.sum`` over a contiguous row):
-    blocks (``_block_sum``) of a range halved, at a multiple of eight, until
-    they are short enough, their sums added as the halving paired them.
-    The recursion runs on an explicit stack (numba's cache does not keep
-    recursive functions reliably)."""
-    if n <= _PAIRWISE_BLOCK:
-        return _block_sum(values, start, n)
-    depth = 64
-    starts = np.empty(depth, dtype=np.intp)
-    counts = np.empty(depth, dtype=np.intp)
-    stage = np.zeros(depth, dtype=np.intp)  # halves begun: 1 summing the first, 2 the second
-    halves = np.empty((depth, 2))
-    top = 0
-    starts[0], counts[0] = start, n
-    while True:
-        m = counts[top]
-        if m > _PAIRWISE_BLOCK and stage[top] < 2:
-            half = m // 2
-            half -= half % 8
-            stage[top] += 1
-            child = top + 1
-            starts[child] = starts[top] if stage[top] == 1 else starts[top] + half
-            counts[child] = half if stage[top] == 1 else m - half
-            stage[child] = 0
-            top = child
-            continue
-        if m > _PAIRWISE_BLOCK:
-            total = halves[top, 0] + halves[top, 1]
-        else:
-            total = _block_sum(values, starts[top], m)
-        if top == 0:
-            return total
-        top -= 1
-        halves[top, stage[top] - 1] = total
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -129,7 +69,7 @@ def reweighted(weights, log_likelihoods, min_log_likelihood):
         largest = _row_max(log_w)
         for i in range(n):
             posterior[r, i] = np.exp(log_w[i] - largest)
-        total = _pairwise_sum(posterior[r], 0, n)
+        total = _row_sum(posterior[r])
         for i in range(n):
             posterior[r, i] = posterior[r, i] / total
     return posterior, explained
@@ -144,7 +84,7 @@ def effective_sample_sizes(weights):
     for r in range(n_rows):
         for i in range(n):
             squares[i] = weights[r, i] * weights[r, i]
-        sizes[r] = 1.0 / _pairwise_sum(squares, 0, n)
+        sizes[r] = 1.0 / _row_sum(squares)
     return sizes
 
 
@@ -153,10 +93,7 @@ def systematic_indices(weights, uniforms):
     """Particle indices (R, P) of systematic resampling, one uniform offset
     U of ``uniforms`` (R,) per row of ``weights`` (R, P): point j = (U + j)
     / P picks the particle whose interval of the normalised cumulative
-    weights holds it. As the numpy code did, which searched every row's
-    points at once in one array, both cumulative weights and points are
-    shifted by the row number before they are compared (the same rounding).
-    ValueError unless the weights are finite and non-negative with a
+    weights holds it. ValueError unless the weights are finite and non-negative with a
     positive sum per row."""
     n_rows, n = weights.shape
     for r in range(n_rows):
@@ -169,18 +106,18 @@ def systematic_indices(weights, uniforms):
         if not positive:
             raise ValueError("weights must be finite and non-negative, with a positive sum per row")
     indices = np.empty((n_rows, n), dtype=np.intp)
-    shifted = np.empty(n)
+    cumulative = np.empty(n)
     for r in range(n_rows):
         running = 0.0
         for i in range(n):
             running += weights[r, i]
-            shifted[i] = running
+            cumulative[i] = running
         for i in range(n):
-            shifted[i] = shifted[i] / running + r
+            cumulative[i] = cumulative[i] / running
         picked = 0
         for j in range(n):
-            point = (uniforms[r] + j) / n + r
-            while picked < n and shifted[picked] <= point:
+            point = (uniforms[r] + j) / n
+            while picked < n and cumulative[picked] <= point:
                 picked += 1
             indices[r, j] = min(picked, n - 1)
     return indices
@@ -213,12 +150,12 @@ def roughened(particles, normals, h, a):
             cxy += dx * dy
             cyy += dy * dy
         cxx = cxx / n + 1e-12
-        cxy = cxy / n + 0.0
+        cxy = cxy / n
         cyy = cyy / n + 1e-12
         if not cxx > 0:
             raise LinAlgError("roughening needs a positive definite covariance")
         l11 = math.sqrt(cxx)
-        l21 = cxy * (1.0 / l11)
+        l21 = cxy / l11
         pivot = cyy - l21 * l21
         if not pivot > 0:
             raise LinAlgError("roughening needs a positive definite covariance")
@@ -226,7 +163,7 @@ def roughened(particles, normals, h, a):
         for p in range(n):
             z0 = normals[r, p, 0]
             z1 = normals[r, p, 1]
-            out[r, p, 0] = a * particles[r, p, 0] + (1.0 - a) * mean_x + h * (l11 * z0 + 0.0 * z1)
+            out[r, p, 0] = a * particles[r, p, 0] + (1.0 - a) * mean_x + h * l11 * z0
             out[r, p, 1] = a * particles[r, p, 1] + (1.0 - a) * mean_y + h * (l21 * z0 + l22 * z1)
     return out
 

@@ -58,19 +58,17 @@ def _sphere_cone(centre, radius, camera_pose_world, intrinsics):
     """The projected centre (u, v) of a sphere in front of the camera, the
     half side of the pixel box that holds its silhouette, and the cone
     tangent to it (unit axis, world; cosine of its half angle); None for
-    a sphere not wholly in front. Scalar arithmetic: numpy's product of one
-    row with the rotation (a BLAS dot per column) sums each column in
-    order, as here, and numpy's ``**`` and ``sqrt`` of a scalar are libm's
-    ``pow`` and ``sqrt``, as Python's."""
+    a sphere not wholly in front. Scalar arithmetic: a handful of numpy
+    calls on 3-vectors cost more than the sums themselves."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = np.asarray(camera_pose_world, float)[:3, :3].tolist()
     d0, d1, d2 = (np.asarray(centre, float) - camera_pose_world[:3, 3]).tolist()
-    depth = (d0 * r02 + d1 * r12) + d2 * r22
-    distance = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+    depth = d0 * r02 + d1 * r12 + d2 * r22
+    distance = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     if depth <= radius or distance <= radius:
         return None
     fx, fy, cx, cy = _camera_constants(intrinsics)
-    u = fx * ((d0 * r00 + d1 * r10) + d2 * r20) / depth + cx
-    v = fy * ((d0 * r01 + d1 * r11) + d2 * r21) / depth + cy
+    u = fx * (d0 * r00 + d1 * r10 + d2 * r20) / depth + cx
+    v = fy * (d0 * r01 + d1 * r11 + d2 * r21) / depth + cy
     radius_px = fy * radius / math.sqrt(distance**2 - radius**2)
     stretch = (distance / depth) ** 2  # the ellipse's long axis
     half = radius_px * stretch + 1.0

@@ -8,77 +8,36 @@ which of them an arm hides is, per pixel, a few box tests and then a ray
 test against each link (a capsule) and palm (a box) it may meet. As numpy
 expressions these were a dozen passes over arrays of a few thousand pixels
 (or pixel-part pairs) each, with their temporaries; here each pixel is one
-loop. Every operation is the numpy expression's own, in the same order and
-in float64, with no fast-math flags, so the results are the same to the
-bit (``tests/test_projection_kernels.py`` checks each kernel against the
-numpy code it replaced, over random inputs and edge cases). Where the
-numpy code was a matrix product, numpy handed it to BLAS (OpenBLAS), which
-sums the three terms of each element in an order of its own and with fused
-multiply-adds, and by one kernel for a single row and another for more:
-``_gemm_dot``, ``_gemv_dot`` and ``_plain_dot`` are those sums, and the
-tests pin them against numpy's products, so a BLAS that sums otherwise
-fails them by name.
+loop of plain float64 arithmetic (no fast-math flags; a three-term dot
+product is summed in index order, :func:`_dot3`).
+``tests/test_projection_kernels.py`` checks each kernel against the numpy
+code it replaced (``tests/projection_reference.py``): numbers within a
+relative 1e-12, and pixel sets the same but for pixels whose test lies
+within rounding of its threshold (a pixel on a cone's or an edge's very
+boundary may fall either way).
 """
 
 import math
 
 import numba
 import numpy as np
-from llvmlite import ir
-from numba import types
-from numba.extending import intrinsic
-
-
-@intrinsic
-def _fma(typingctx, x, y, z):
-    """x * y + z rounded once (LLVM's ``fma``: the CPU's fused multiply-add,
-    or libm's correctly rounded ``fma`` where it has none)."""
-    def codegen(context, builder, signature, args):
-        double = ir.DoubleType()
-        fma = builder.module.declare_intrinsic("llvm.fma", [double], ir.FunctionType(double, [double] * 3))
-        return builder.call(fma, args)
-    return types.float64(types.float64, types.float64, types.float64), codegen
 
 
 @numba.njit(cache=True)
-def _gemm_dot(x0, x1, x2, y0, y1, y2):
-    """x . y as one element of numpy's matrix product of an (N, 3) matrix,
-    N > 1, with a 3 x 3 one: OpenBLAS's dgemm fuses each term into the
-    running sum, fma(x2, y2, fma(x1, y1, x0 y0))."""
-    return _fma(x2, y2, _fma(x1, y1, x0 * y0))
+def _dot3(x0, x1, x2, y0, y1, y2):
+    """x . y of two 3-vectors given by their components, summed in order."""
+    return x0 * y0 + x1 * y1 + x2 * y2
 
 
 @numba.njit(cache=True)
-def _gemv_dot(x0, x1, x2, y0, y1, y2):
-    """x . y as one element of numpy's product of an (N, 3) matrix, N > 1,
-    with a vector, or of a (1, 3) row with a transposed 3 x 3 matrix:
-    OpenBLAS's dgemv, fma(x2, y2, fma(x0, y0, x1 y1))."""
-    return _fma(x2, y2, _fma(x0, y0, x1 * y1))
-
-
-@numba.njit(cache=True)
-def _plain_dot(x0, x1, x2, y0, y1, y2):
-    """x . y summed in order, (x0 y0 + x1 y1) + x2 y2: numpy's product of a
-    (1, 3) row with a vector, and its row sums of squares (``norm(axis=1)``)."""
-    return (x0 * y0 + x1 * y1) + x2 * y2
-
-
-@numba.njit(cache=True)
-def _camera_ray(u, v, rotation, fx, fy, cx, cy, single):
-    """Unit world direction of the camera ray through pixel (u, v):
-    the row of the numpy rays (``(x, y, 1) @ R^T``, normalised) of a call
-    with one pixel (``single``) or more, whose matrix products numpy hands
-    to different BLAS kernels."""
+def _camera_ray(u, v, rotation, fx, fy, cx, cy):
+    """Unit world direction of the camera ray through pixel (u, v): the
+    camera-frame direction (x, y, 1) turned by ``rotation``, normalised."""
     x, y = (u - cx) / fx, (v - cy) / fy
-    if single:
-        r0 = _gemv_dot(x, y, 1.0, rotation[0, 0], rotation[0, 1], rotation[0, 2])
-        r1 = _gemv_dot(x, y, 1.0, rotation[1, 0], rotation[1, 1], rotation[1, 2])
-        r2 = _gemv_dot(x, y, 1.0, rotation[2, 0], rotation[2, 1], rotation[2, 2])
-    else:
-        r0 = _gemm_dot(x, y, 1.0, rotation[0, 0], rotation[0, 1], rotation[0, 2])
-        r1 = _gemm_dot(x, y, 1.0, rotation[1, 0], rotation[1, 1], rotation[1, 2])
-        r2 = _gemm_dot(x, y, 1.0, rotation[2, 0], rotation[2, 1], rotation[2, 2])
-    norm = math.sqrt(_plain_dot(r0, r1, r2, r0, r1, r2))
+    r0 = _dot3(x, y, 1.0, rotation[0, 0], rotation[0, 1], rotation[0, 2])
+    r1 = _dot3(x, y, 1.0, rotation[1, 0], rotation[1, 1], rotation[1, 2])
+    r2 = _dot3(x, y, 1.0, rotation[2, 0], rotation[2, 1], rotation[2, 2])
+    norm = math.sqrt(_dot3(r0, r1, r2, r0, r1, r2))
     return r0 / norm, r1 / norm, r2 / norm
 
 
@@ -99,23 +58,16 @@ def sphere_silhouette(lower_u, lower_v, upper_u, upper_v, axis_x, axis_y, axis_z
                       cy, width, height):
     """Pixels (u, v) of the box [lower, upper] in the image whose camera
     ray lies inside the cone about the unit axis (world) of half-angle cosine
-    ``cos_cone``: a sphere's silhouette, as the numpy code computed it
-    (``projection_reference.sphere_pixels``: rays of all the box's pixels,
-    then one matrix product with the axis)."""
+    ``cos_cone``: a sphere's silhouette (``projection_reference.sphere_pixels``)."""
     u0, u1 = _pixel_range(lower_u, upper_u, width)
     v0, v1 = _pixel_range(lower_v, upper_v, height)
     n_box = max(u1 - u0 + 1, 0) * max(v1 - v0 + 1, 0)
     u_out, v_out = np.empty(n_box), np.empty(n_box)
-    single = n_box == 1
     n = 0
     for v in range(v0, v1 + 1):
         for u in range(u0, u1 + 1):
-            r0, r1, r2 = _camera_ray(float(u), float(v), rotation, fx, fy, cx, cy, single)
-            if single:
-                along = _plain_dot(r0, r1, r2, axis_x, axis_y, axis_z)
-            else:
-                along = _gemv_dot(r0, r1, r2, axis_x, axis_y, axis_z)
-            if along >= cos_cone:
+            r0, r1, r2 = _camera_ray(float(u), float(v), rotation, fx, fy, cx, cy)
+            if _dot3(r0, r1, r2, axis_x, axis_y, axis_z) >= cos_cone:
                 u_out[n], v_out[n] = u, v
                 n += 1
     return u_out[:n], v_out[:n]
@@ -182,15 +134,6 @@ def _clip(x, low, high):
 
 
 @numba.njit(cache=True)
-def _dot(x0, x1, x2, y0, y1, y2):
-    """x . y for 3-vectors given by their components, summed in the order
-    numpy's ``einsum("ij,ij->i")`` sums a row of three (its SIMD pairs:
-    (x0 y0 + x2 y2) + x1 y1), so the distances are the numpy code's to the
-    bit."""
-    return (x0 * y0 + x2 * y2) + x1 * y1
-
-
-@numba.njit(cache=True)
 def ray_capsule_distance(origin, ray, a, b, max_range):
     """Smallest distance between the ray from ``origin`` (up to
     ``max_range``) and the segment a-b, with the ray parameter there:
@@ -201,14 +144,14 @@ def ray_capsule_distance(origin, ray, a, b, max_range):
     d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
     w0, w1, w2 = origin[0] - a[0], origin[1] - a[1], origin[2] - a[2]
     r0, r1, r2 = ray[0], ray[1], ray[2]
-    dd, rd = _dot(d0, d1, d2, d0, d1, d2), _dot(r0, r1, r2, d0, d1, d2)
-    wd, wr = _dot(w0, w1, w2, d0, d1, d2), _dot(r0, r1, r2, w0, w1, w2)
+    dd, rd = _dot3(d0, d1, d2, d0, d1, d2), _dot3(r0, r1, r2, d0, d1, d2)
+    wd, wr = _dot3(w0, w1, w2, d0, d1, d2), _dot3(r0, r1, r2, w0, w1, w2)
     denom = max(dd - rd * rd, 1e-12)
     s = _clip((rd * wd - dd * wr) / denom, 0.0, max_range)
     t = _clip((wd + s * rd) / max(dd, 1e-12), 0.0, 1.0)
     s = _clip(t * rd - wr, 0.0, max_range)
     c0, c1, c2 = w0 + s * r0 - t * d0, w1 + s * r1 - t * d1, w2 + s * r2 - t * d2
-    return math.sqrt(_dot(c0, c1, c2, c0, c1, c2)), s
+    return math.sqrt(_dot3(c0, c1, c2, c0, c1, c2)), s
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -220,7 +163,7 @@ def ray_box_entry(local_origin, ray, rotation, half_size):
     as ``np.nanmax``/``np.nanmin`` skip them."""
     near, far = np.nan, np.nan
     for i in range(3):
-        local_ray = ray[0] * rotation[0, i] + ray[1] * rotation[1, i] + ray[2] * rotation[2, i]
+        local_ray = _dot3(ray[0], ray[1], ray[2], rotation[0, i], rotation[1, i], rotation[2, i])
         t1 = (-half_size[i] - local_origin[i]) / local_ray
         t2 = (half_size[i] - local_origin[i]) / local_ray
         low = np.nan if (t1 != t1 or t2 != t2) else min(t1, t2)
@@ -241,20 +184,18 @@ def hidden_pixels(u, v, depth, origin, rotation, fx, fy, cx, cy, starts, ends, r
     its camera ray (from ``origin``, camera axes ``rotation``) meets a link
     or a palm nearer than the entity. Only the parts whose pixel box holds
     the pixel and that can be nearer are tested, and only the pixels some
-    part may hide cast a ray (``_camera_ray``, as numpy computed the rays of
-    those pixels in one call)."""
+    part may hide cast a ray (``_camera_ray``)."""
     candidates = np.flatnonzero(may_be_hidden(u, v, depth, link_boxes, link_nearest, palm_boxes, palm_nearest))
-    single = len(candidates) == 1
     palm_origins = np.empty((len(palm_nearest), 3))
     for k in range(len(palm_nearest)):
         offset = origin - palm_poses[k, :3, 3]
         for i in range(3):
-            palm_origins[k, i] = (offset[0] * palm_poses[k, 0, i] + offset[1] * palm_poses[k, 1, i]
-                                  + offset[2] * palm_poses[k, 2, i])
+            palm_origins[k, i] = _dot3(offset[0], offset[1], offset[2], palm_poses[k, 0, i], palm_poses[k, 1, i],
+                                       palm_poses[k, 2, i])
     hidden = np.zeros(len(u), np.bool_)
     ray = np.empty(3)
     for p in candidates:
-        ray[0], ray[1], ray[2] = _camera_ray(u[p], v[p], rotation, fx, fy, cx, cy, single)
+        ray[0], ray[1], ray[2] = _camera_ray(u[p], v[p], rotation, fx, fy, cx, cy)
         for c in range(len(link_nearest)):
             if _in_box(u[p], v[p], depth[p], link_boxes[c], link_nearest[c]):
                 distance, s = ray_capsule_distance(origin, ray, starts[c], ends[c], depth[p])
@@ -280,8 +221,8 @@ def _view_planes(fx, fy, cx, cy, width, height):
     planes = np.array([[-fx, 0.0, -(cx + 1.0)], [fx, 0.0, -(width - cx)], [0.0, -fy, -(cy + 1.0)],
                        [0.0, fy, -(height - cy)], [0.0, 0.0, -1.0]])
     for i in range(5):
-        norm = math.sqrt(_plain_dot(planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 0], planes[i, 1],
-                                    planes[i, 2]))
+        norm = math.sqrt(_dot3(planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 0], planes[i, 1],
+                               planes[i, 2]))
         planes[i] /= norm
     return planes
 
@@ -298,11 +239,11 @@ def _corner_bounds(corners, origin, rotation, planes, margin, fx, fy, cx, cy):
     near_camera = False
     for m in range(corners.shape[0]):
         d0, d1, d2 = corners[m, 0] - origin[0], corners[m, 1] - origin[1], corners[m, 2] - origin[2]
-        x = _gemm_dot(d0, d1, d2, rotation[0, 0], rotation[1, 0], rotation[2, 0])
-        y = _gemm_dot(d0, d1, d2, rotation[0, 1], rotation[1, 1], rotation[2, 1])
-        z = _gemm_dot(d0, d1, d2, rotation[0, 2], rotation[1, 2], rotation[2, 2])
+        x = _dot3(d0, d1, d2, rotation[0, 0], rotation[1, 0], rotation[2, 0])
+        y = _dot3(d0, d1, d2, rotation[0, 1], rotation[1, 1], rotation[2, 1])
+        z = _dot3(d0, d1, d2, rotation[0, 2], rotation[1, 2], rotation[2, 2])
         for i in range(5):
-            beyond[i] &= _gemm_dot(x, y, z, planes[i, 0], planes[i, 1], planes[i, 2]) > margin
+            beyond[i] &= _dot3(x, y, z, planes[i, 0], planes[i, 1], planes[i, 2]) > margin
         if z <= 1e-3:
             near_camera = True
             continue
@@ -326,8 +267,7 @@ def arm_part_bounds(starts, ends, radii, palm_poses, palm_half_sizes, cube, orig
     distance to its segment less its radius; a palm: to its centre less
     its half diagonal). A link's box spans the camera-axis-aligned cubes
     (``cube``: the corners of [-1, 1]^3) about its end spheres, a palm's
-    its corners. ``projection.ArmParts.of``'s numpy arithmetic, sums as
-    numpy's BLAS made them."""
+    its corners (``projection.ArmParts.of``)."""
     planes = _view_planes(fx, fy, cx, cy, width, height)
     n_links, n_palms = len(radii), len(palm_half_sizes)
     link_outside, link_boxes, link_nearest = np.zeros(n_links, np.bool_), np.empty((n_links, 4)), np.empty(n_links)
@@ -338,7 +278,7 @@ def arm_part_bounds(starts, ends, radii, palm_poses, palm_half_sizes, cube, orig
         for k in range(8):
             s0, s1, s2 = radius * cube[k, 0], radius * cube[k, 1], radius * cube[k, 2]
             for j in range(3):
-                offset = _gemm_dot(s0, s1, s2, rotation[j, 0], rotation[j, 1], rotation[j, 2])
+                offset = _dot3(s0, s1, s2, rotation[j, 0], rotation[j, 1], rotation[j, 2])
                 corners[k, j], corners[8 + k, j] = a[j] + offset, b[j] + offset
         _, link_boxes[c] = _corner_bounds(corners, origin, rotation, planes, 0.0, fx, fy, cx, cy)
         link_nearest[c] = _point_segment_distance(origin, a, b) - radius
@@ -348,23 +288,22 @@ def arm_part_bounds(starts, ends, radii, palm_poses, palm_half_sizes, cube, orig
         for k in range(8):
             s0, s1, s2 = cube[k, 0] * half[0], cube[k, 1] * half[1], cube[k, 2] * half[2]
             for j in range(3):
-                corners[k, j] = pose[j, 3] + _gemm_dot(s0, s1, s2, pose[j, 0], pose[j, 1], pose[j, 2])
+                corners[k, j] = pose[j, 3] + _dot3(s0, s1, s2, pose[j, 0], pose[j, 1], pose[j, 2])
         palm_outside[p], palm_boxes[p] = _corner_bounds(corners[:8], origin, rotation, planes, 0.0, fx, fy, cx, cy)
         w0, w1, w2 = pose[0, 3] - origin[0], pose[1, 3] - origin[1], pose[2, 3] - origin[2]
-        palm_nearest[p] = (math.sqrt(_plain_dot(w0, w1, w2, w0, w1, w2))
-                           - math.sqrt(_plain_dot(half[0], half[1], half[2], half[0], half[1], half[2])))
+        palm_nearest[p] = (math.sqrt(_dot3(w0, w1, w2, w0, w1, w2))
+                           - math.sqrt(_dot3(half[0], half[1], half[2], half[0], half[1], half[2])))
     return link_outside, link_boxes, link_nearest, palm_outside, palm_boxes, palm_nearest
 
 
 @numba.njit(cache=True)
 def _point_segment_distance(point, a, b):
-    """Distance from ``point`` to the segment a-b, as numpy's
-    ``einsum``-based expression summed it."""
+    """Distance from ``point`` to the segment a-b."""
     d0, d1, d2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
     w0, w1, w2 = point[0] - a[0], point[1] - a[1], point[2] - a[2]
-    t = _clip(_dot(w0, w1, w2, d0, d1, d2) / max(_dot(d0, d1, d2, d0, d1, d2), 1e-12), 0.0, 1.0)
+    t = _clip(_dot3(w0, w1, w2, d0, d1, d2) / max(_dot3(d0, d1, d2, d0, d1, d2), 1e-12), 0.0, 1.0)
     c0, c1, c2 = point[0] - (a[0] + t * d0), point[1] - (a[1] + t * d1), point[2] - (a[2] + t * d2)
-    return math.sqrt(_plain_dot(c0, c1, c2, c0, c1, c2))
+    return math.sqrt(_dot3(c0, c1, c2, c0, c1, c2))
 
 
 @numba.njit(cache=True)
@@ -462,18 +401,18 @@ def box_corner_pixels(centre, size, cube, origin, rotation, fx, fy, cx, cy):
     """(8, 2) pixels (u, v) of an axis-aligned box's corners (centre,
     size: extent; ``cube``: the corners of [-1, 1]^3) and whether all lie
     in front of the camera (depth over 1 mm), projected as the numpy code
-    did, ``(corners - origin) @ rotation`` one BLAS matrix product (a corner in the camera plane: inf or
-    NaN, as numpy's division gives)."""
+    did, ``(corners - origin) @ rotation`` (a corner in the camera plane: inf or NaN, as numpy's division
+    gives)."""
     uv = np.empty((len(cube), 2))
     in_front = True
     for k in range(len(cube)):
         d0 = (centre[0] + 0.5 * cube[k, 0] * size[0]) - origin[0]
         d1 = (centre[1] + 0.5 * cube[k, 1] * size[1]) - origin[1]
         d2 = (centre[2] + 0.5 * cube[k, 2] * size[2]) - origin[2]
-        depth = _gemm_dot(d0, d1, d2, rotation[0, 2], rotation[1, 2], rotation[2, 2])
+        depth = _dot3(d0, d1, d2, rotation[0, 2], rotation[1, 2], rotation[2, 2])
         in_front &= depth > 1e-3
-        uv[k, 0] = fx * _gemm_dot(d0, d1, d2, rotation[0, 0], rotation[1, 0], rotation[2, 0]) / depth + cx
-        uv[k, 1] = fy * _gemm_dot(d0, d1, d2, rotation[0, 1], rotation[1, 1], rotation[2, 1]) / depth + cy
+        uv[k, 0] = fx * _dot3(d0, d1, d2, rotation[0, 0], rotation[1, 0], rotation[2, 0]) / depth + cx
+        uv[k, 1] = fy * _dot3(d0, d1, d2, rotation[0, 1], rotation[1, 1], rotation[2, 1]) / depth + cy
     return uv, in_front
 
 

@@ -4,12 +4,9 @@ A decision tests the spawn cells of both sides and the entities against
 every candidate fixation, and the arbiter the spawn cells against the
 fixation just read: as numpy expressions some thirty calls on arrays of a
 few dozen elements each, mostly the interpreter's dispatch. Here one loop
-nest builds each fixation's camera axes and tests every point, with the
-numpy expressions' float64 operations in their order (no fused
-multiply-add: numba compiles without fastmath; the camera coordinates add
-their three products as numpy's ``einsum("cij,nj->icn")`` does, the first
-and the third, then the second), so the same bits and the same answers;
-``tests/test_view_kernels.py`` pins it against them.
+nest of plain float64 arithmetic (no fast-math flags) builds each
+fixation's camera axes and tests every point; ``tests/test_view_kernels.py``
+checks it against those expressions.
 """
 
 from __future__ import annotations
@@ -61,7 +58,7 @@ def in_view(eye, axes, points, tan_x, tan_y, margin_x, margin_y, inside):
         d1 = points[n, 1] - eye[1]
         d2 = points[n, 2] - eye[2]
         for c in range(axes.shape[0]):
-            x = (axes[c, 0, 0] * d0 + axes[c, 0, 2] * d2) + axes[c, 0, 1] * d1
-            y = (axes[c, 1, 0] * d0 + axes[c, 1, 2] * d2) + axes[c, 1, 1] * d1
-            z = (axes[c, 2, 0] * d0 + axes[c, 2, 2] * d2) + axes[c, 2, 1] * d1
+            x = axes[c, 0, 0] * d0 + axes[c, 0, 1] * d1 + axes[c, 0, 2] * d2
+            y = axes[c, 1, 0] * d0 + axes[c, 1, 1] * d1 + axes[c, 1, 2] * d2
+            z = axes[c, 2, 0] * d0 + axes[c, 2, 1] * d1 + axes[c, 2, 2] * d2
             inside[c, n] = z > 0.0 and abs(x) <= tan_x * z - margin_x and abs(y) <= tan_y * z - margin_y
