@@ -105,13 +105,42 @@ def CheckScenarioRuns(scenario: Scenario) -> None:
     StartTrial(scenario)
 
 
+WARM_UP_SECONDS = 20.0
+"""Simulated seconds of the throwaway trial that compiles a condition's
+kernels before its first real trial in a process (``WarmKernels``)."""
+
+_warm_conditions = set()
+"""The (detector, strategy) conditions this process has warmed."""
+
+
+def WarmKernels(scenario: Scenario) -> None:
+    """Compiles, or loads from numba's on-disk cache, every compiled
+    kernel a trial of ``scenario`` calls, so that no compilation lands on
+    a trial's clock (a measured decision time would charge it as thinking,
+    seconds on a fresh checkout): runs a ``WARM_UP_SECONDS`` trial of the
+    same detector and strategy with zero decision time and throws it away.
+    Once per condition and process; the real trial's draws are untouched
+    (its diagram and generators are its own)."""
+    condition = (scenario.perception.mode, scenario.perception.detector, scenario.arbiter.strategy)
+    if condition in _warm_conditions:
+        return
+    warm_up = dc.replace(
+        scenario,
+        task=dc.replace(scenario.task, seconds_per_trial=WARM_UP_SECONDS),
+        arbiter=dc.replace(scenario.arbiter, decision_time="zero"))
+    _, simulator = StartTrial(warm_up)
+    EventClock(simulator).AdvanceTo(WARM_UP_SECONDS)
+    _warm_conditions.add(condition)
+
+
 def RunTrial(scenario: Scenario, *, meshcat=None, live=False,
              progress=None) -> TrialResult:
     """Simulates ``scenario.task.seconds_per_trial`` seconds from event to
-    event (``EventClock``). ``progress``, if given, is called with the
-    simulated time every 10 s. With ``meshcat`` the trial is recorded for
-    the replay; ``live`` also draws it in Meshcat's live view as it
-    runs."""
+    event (``EventClock``), after ``WarmKernels``. ``progress``, if given,
+    is called with the simulated time every 10 s. With ``meshcat`` the
+    trial is recorded for the replay; ``live`` also draws it in Meshcat's
+    live view as it runs."""
+    WarmKernels(scenario)
     station, simulator = StartTrial(scenario, meshcat=meshcat, live=live)
     duration = scenario.task.seconds_per_trial
     clock = EventClock(simulator)

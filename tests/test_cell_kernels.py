@@ -1,5 +1,6 @@
 """The compiled cell lookup of every (fixation, position) pair against the
-numpy directions it replaced, bit for bit."""
+numpy directions it replaced (directions to a relative 1e-12; cells the
+same, the test inputs lying off the bin edges by far more)."""
 
 import numpy as np
 import pytest

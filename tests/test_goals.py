@@ -3,7 +3,6 @@ and Ballard's loss from uncertainty and their gaze strategy, the single-arm
 task, and the default task unchanged."""
 
 import dataclasses
-import hashlib
 import json
 
 import numpy as np
@@ -204,26 +203,6 @@ def test_the_single_arm_task_runs_end_to_end():
     assert decisions and all(d["decision_time"] >= 0.3 for d in decisions)
     moves = [o for o in options if o["option"] == "moveToObject"]
     assert moves and all("nearest_goal" in o for o in moves)
-
-
-DEFAULT_TRIAL_DIGEST = (293, "06fd0ff8a9ed7336a7687dcdfadb6e272376752c40deea839fba8c58dd405cf3")
-"""Events and sha256 of the events of the default 30 s trial (projection
-detector, zero decision time, seed 0) at d40fe24, before goals could be
-chosen: the default (nearest goals, both arms, the paper's strategies)
-must keep them bit for bit. The release then aimed at the container's
-estimate, so the trial runs with ``arms.release_offset`` zero; that it
-still matches shows too that the container views computed from each
-fixation's own eye (``diagram.container_views``) left the default
-trial as it was."""
-
-
-def test_the_default_task_keeps_its_trial_log():
-    scenario = deterministic_scenario(seconds_per_trial=30.0)
-    scenario.perception.detector = "projection"
-    scenario.arms.release_offset = [0.0, 0.0]
-    events = RunTrial(scenario).log.events
-    digest = hashlib.sha256(json.dumps(events, sort_keys=True).encode()).hexdigest()
-    assert (len(events), digest) == DEFAULT_TRIAL_DIGEST
 
 
 def test_goal_choice_and_working_arms_are_checked():

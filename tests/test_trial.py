@@ -30,6 +30,29 @@ def test_same_seed_gives_identical_trial_log(two_runs):
     assert first.summary == second.summary
 
 
+def _logged_events(output: Path) -> list:
+    """The events of a ``simulate.py`` trial log (no header, no summary)."""
+    lines = (output / "trial_log.jsonl").read_text().splitlines()
+    records = [json.loads(line) for line in lines]
+    return [record for record in records if record.get("event") not in ("header", "summary")]
+
+
+def test_two_processes_of_one_seed_log_the_same_trial(tmp_path):
+    """The same seed on the same installation, in two fresh processes (so
+    kernels compiled or loaded anew in each): the same events, every float
+    to the bit."""
+    runs = []
+    for name in ("first", "second"):
+        output = tmp_path / name
+        subprocess.run([sys.executable, "scripts/simulate.py", "--duration", "30", "--seed", "4", "--no-replay",
+                        "--output", str(output), "--set",
+                        "{perception: {detector: projection}, arbiter: {decision_time: zero}}"],
+                       cwd=ROOT, check=True, capture_output=True, timeout=600)
+        runs.append(_logged_events(output))
+    assert len(runs[0]) > 100
+    assert runs[0] == runs[1]
+
+
 def test_a_qmdp_trial_places_objects_and_logs_each_placement(two_runs):
     """The default scenario: the Q-MDP option policy with reward-based
     gaze over the particle-filter memory."""

@@ -78,6 +78,24 @@ def test_in_field_of_view_is_the_numpy_test(seed, radius):
         assert np.all(got[inner]) and not np.any(got[~outer])
 
 
+@pytest.mark.parametrize("seed", range(10))
+def test_points_just_off_the_border_are_judged_as_numpy_judges_them(seed):
+    """Points 10 slacks inside or outside the left and right borders of
+    the first fixation's view: beyond any rounding, so the answer is the
+    numpy one exactly."""
+    rng = np.random.default_rng(seed)
+    eye, fixations, _ = _scene(rng, 3, 1)
+    axes = reference_camera_axes(eye, fixations)[0]
+    tan_x = ASPECT * np.tan(np.radians(FOV_Y) / 2.0)
+    depth = rng.uniform(0.1, 1.0, 200)
+    offset = rng.choice([-10.0, 10.0], 200) * SLACK
+    camera = np.column_stack([rng.choice([-1.0, 1.0], 200) * (tan_x * depth + offset), np.zeros(200), depth])
+    points = eye + camera @ axes
+    expected = reference_in_field_of_view(eye, fixations[:1], points, FOV_Y, ASPECT)
+    assert 0.3 < expected.mean() < 0.7
+    np.testing.assert_array_equal(in_field_of_view(eye, fixations[:1], points, FOV_Y, ASPECT), expected)
+
+
 def test_the_border_scene_puts_points_on_both_sides_of_the_border():
     """The test above can fail: its border points fall in and out of view by rounding."""
     rng = np.random.default_rng(0)

@@ -101,7 +101,7 @@ def particle_mass_within(
 
 def interp_on_even_grid(x: np.ndarray, grid: np.ndarray, values: np.ndarray, slopes: np.ndarray,
                         right: float) -> np.ndarray:
-    """``np.interp(x, grid, values, right=right)`` bit for bit, for an evenly
+    """``np.interp(x, grid, values, right=right)``, for an evenly
     spaced ``grid`` (``np.linspace``) with ``slopes = np.diff(values) /
     np.diff(grid)``: the interval of each x comes from one division, corrected
     by a step where the grid's rounding puts x across a node, instead of
