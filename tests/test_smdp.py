@@ -11,6 +11,7 @@ from gazedrake.arm_model.smdp import (
     learn_q,
     load_q,
     max_relative_difference,
+    q_update,
     save_q,
     transition,
     value_iteration,
@@ -160,6 +161,33 @@ def test_max_relative_difference_detects_a_one_percent_error(q_vi):
     perturbed = q_vi.copy()
     perturbed[START.index, Option.MOVE_TO_TABLE] *= 1.02
     assert max_relative_difference(perturbed, q_vi) == pytest.approx(0.02)
+
+
+def test_one_q_update_by_hand():
+    """Eq. 1 with numbers: Q(s, o) = 0.5, reward -1, k = 2.65 s, the best
+    option of the next state worth -3: 0.5 + 0.2 (-1 + 0.9^2.65 (-3) - 0.5)."""
+    q = np.zeros((N_STATES, N_OPTIONS))
+    q[4, 1] = 0.5
+    q[7] = [-6.0, -3.0, -4.0, -3.5, -9.0]
+    q_update(q, 4, 1, -1.0, 7, False, 0.2, 0.9 ** 2.65)
+    assert q[4, 1] == pytest.approx(0.5 + 0.2 * (-1.0 + 0.9 ** 2.65 * -3.0 - 0.5), rel=1e-15)
+    assert q[4, 1] == pytest.approx(-0.2538307, abs=1e-7)
+    q_update(q, 4, 2, -2.0, 7, True, 0.2, 0.9 ** 2.65)   # done: no future
+    assert q[4, 2] == pytest.approx(-0.4, rel=1e-15)
+
+
+def test_learning_takes_the_first_step_of_its_first_episode_by_eq_1():
+    """One episode of one option from zeros: Q(s, o) = alpha * reward, with
+    s and o the draws the seed gives."""
+    config = SmdpConfig(episodes=1, max_options_per_episode=1)
+    rng = np.random.default_rng(3)
+    starts = np.flatnonzero(~TERMINAL_MASK)
+    s = int(starts[rng.integers(starts.size)])
+    o = int(rng.integers(N_OPTIONS)) if rng.random() < config.epsilon else 0
+    q = learn_q(config, seed=3)
+    expected = np.zeros((N_STATES, N_OPTIONS))
+    expected[s, o] = config.alpha * transition(ALL_STATES[s], Option(o), config)[1]
+    np.testing.assert_array_equal(q, expected)
 
 
 def test_same_seed_gives_identical_q():

@@ -187,13 +187,21 @@ def learn_q(config: SmdpConfig = SmdpConfig(), seed: int = 0) -> np.ndarray:
             o = _epsilon_greedy(q[s], config.epsilon, rng)
             s_next = int(model.next_index[s, o])
             done = bool(model.terminal[s, o])
-            future = 0.0 if done else q[s_next].max()
-            target = model.reward[s, o] + discounts[o] * future
-            q[s, o] += config.alpha * (target - q[s, o])
+            q_update(q, s, o, model.reward[s, o], s_next, done, config.alpha, discounts[o])
             if done:
                 break
             s = s_next
     return q
+
+
+def q_update(q: np.ndarray, s: int, o: int, reward: float, s_next: int, done: bool, alpha: float,
+             discount: float) -> None:
+    """One SMDP Q-learning step (eq. 1), in place: after option ``o`` in
+    state ``s`` gave ``reward`` and led to ``s_next`` in k seconds,
+    ``Q(s, o) += alpha (reward + gamma^k max_o' Q(s_next, o') - Q(s, o))``,
+    ``discount`` being gamma^k and the future 0 when ``done``."""
+    future = 0.0 if done else q[s_next].max()
+    q[s, o] += alpha * (reward + discount * future - q[s, o])
 
 
 def _epsilon_greedy(q_row: np.ndarray, epsilon: float, rng: np.random.Generator) -> int:
