@@ -1,4 +1,4 @@
-"""Speed and cost figures of gazedrake against the targets of issues 8 and 16.
+"""Speed and cost figures of gazedrake against its targets.
 
 Usage: python scripts/benchmark.py [--only AREA ...]
                                    [--output benchmarks/latest.json]
@@ -14,12 +14,15 @@ machine when it is not loaded by other jobs:
     gaze         the reward-based gaze decision
     perception   particle-filter memory and observation-model calls
     particles    particle count against accuracy and cost
-    study        the paper's Fig. 5 study with run_experiment.py (~10 min)
+    study        the paper's study with run_experiment.py (~10 min)
+    startup      simulate.py --check against pydrake's own import
     learning     learn_observation_model.py, 150,000 points (~3 min)
     calibration  predicted against observed grasp success (also writes
                  benchmarks/calibration.md and .png; ~3 min)
+    whole_studies  the whole Fig. 5 grid and the 1,080-trial map (~1.5 h;
+                 only with --only)
 
-Without --only every area runs. The figures of the areas run are written
+Without --only every area runs but whole_studies. The figures of the areas run are written
 into the output file, replacing those areas and keeping the others (each
 area records when and on what machine it ran); the file's ``targets``
 table then compares every figure present with its target.
@@ -37,7 +40,9 @@ from pathlib import Path
 import numpy as np
 
 AREAS = ("trial", "profile", "long_trial", "render", "gaze", "perception",
-         "particles", "study", "learning", "calibration")
+         "particles", "study", "startup", "learning", "calibration", "whole_studies")
+DEFAULT_AREAS = AREAS[:-1]
+"""What a run without --only measures: all but the hour-long studies."""
 
 TARGETS = (
     # (name, area, figure, comparison, target, unit)
@@ -45,7 +50,10 @@ TARGETS = (
      ">=", 60.0, "x"),
     ("projection trial real-time factor", "trial",
      "paper_projection_real_time_factor", ">=", 150.0, "x"),
-    ("Fig. 5 study on 2 cores", "study", "wall_s", "<=", 600.0, "s"),
+    ("the paper's study (120 trials) on 2 cores", "study", "wall_s", "<=", 600.0, "s"),
+    ("simulate.py --check beyond pydrake's import", "startup", "check_beyond_import_s", "<=", 1.0, "s"),
+    ("Fig. 5 grid, every strategy and the oracle, on 2 cores", "whole_studies", "fig5_wall_s", "<=", 600.0, "s"),
+    ("the 1,080-trial map on 2 cores", "whole_studies", "map_wall_s", "<=", 900.0, "s"),
     ("reward decision median, 10 entities", "gaze",
      "reward_decide_10_entities_median_ms", "<=", 1.0, "ms"),
     ("reward_horizon decision median, 10 entities", "gaze",
@@ -113,7 +121,7 @@ def main():
     figures = {}
     if args.output.exists():
         figures = json.loads(args.output.read_text()).get("areas", {})
-    for area in args.only or AREAS:
+    for area in args.only or DEFAULT_AREAS:
         figures[area] = _run_area(area)
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(json.dumps(
