@@ -235,11 +235,12 @@ def test_fig5_legend_fits_inside_the_figure_and_the_axes_width():
 # --- multiple tests: Holm over the study's family ----------------------------
 
 def test_holm_matches_a_hand_computed_case():
-    # m = 4 finite p sorted: 0.005 0.01 0.03 0.04 -> x4 x3 x2 x1 =
-    # 0.02 0.03 0.06 0.04, made monotone: 0.02 0.03 0.06 0.06; 0.4 x 4
-    # would be 1.6: capped at 1 (m = 5 with it).
+    # m = 5, the NaN (a planned test that could not be made) counted:
+    # 0.005 0.01 0.03 0.04 -> x5 x4 x3 x2 = 0.025 0.04 0.09 0.08, made
+    # monotone: 0.025 0.04 0.09 0.09; the same as with a fifth p of 0.4
+    # (0.4 x 1, below the running maximum of 0.09, so 0.4 itself).
     assert statistics.holm([0.01, 0.04, 0.03, 0.005, np.nan]) == \
-        pytest.approx([0.03, 0.06, 0.06, 0.02, np.nan], nan_ok=True)
+        pytest.approx([0.04, 0.09, 0.09, 0.025, np.nan], nan_ok=True)
     assert statistics.holm([0.01, 0.04, 0.03, 0.005, 0.4]) == \
         pytest.approx([0.04, 0.09, 0.09, 0.025, 0.4])
     assert statistics.holm([0.3, 0.5]) == pytest.approx([0.6, 0.6])

@@ -227,15 +227,17 @@ def paired_tests(rows, reference: str = "reward",
 
 def holm(p_values) -> np.ndarray:
     """Holm's step-down adjusted p-values, in the order given: with the m
-    finite p sorted, p_(1) <= ... <= p_(m), the i-th becomes
+    p of the family sorted, p_(1) <= ... <= p_(m), the i-th becomes
     max over j <= i of min(1, (m - j + 1) p_(j)) (monotone in p, capped at
-    1). NaN p-values (tests that could not be made) stay NaN and do not
-    count in m."""
+    1). A NaN p (a planned test that could not be made, such as two
+    conditions that placed nothing in any trial) stays NaN but counts in
+    m: the family is every test planned, fixed before the run, not the
+    ones whose p came out defined."""
     p = np.asarray(p_values, float)
     adjusted = np.full(p.shape, np.nan)
     finite = np.flatnonzero(np.isfinite(p))
     order = finite[np.argsort(p[finite], kind="stable")]
-    scaled = (len(order) - np.arange(len(order))) * p[order]
+    scaled = (p.size - np.arange(len(order))) * p[order]
     adjusted[order] = np.minimum(1.0, np.maximum.accumulate(scaled))
     return adjusted
 
