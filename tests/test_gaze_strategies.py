@@ -396,7 +396,7 @@ def test_repeat_weights_of_every_candidate_are_those_of_any_subset(q, model):
                               shared_fractions=np.linspace(0.1, 0.7, model.n_cells))
     problem = _problem(q, shared, [ArmOutlook("right", TO_GRASP, 2)], [seen])
     weights = problem.repeat_weights(2)
-    assert weights[0] < 1.0 and weights[1] < 1.0 and np.all(weights[2:] == 1.0)
+    assert np.all(weights[:2] < 1.0) and np.all(weights[2:] == 1.0)
     for subset in ([0], [1, 3], [2, 3], [0, 1, 2, 3]):
         expected = gv.repeat_weights(seen, problem.candidates[subset], shared)
         assert weights[subset].tobytes() == expected.tobytes()

@@ -17,6 +17,8 @@ from gazedrake.decision.gaze_strategies import HorizonRewardStrategy, RewardStra
 from gazedrake.decision.strategies import strategy_entry
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
+from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.triangulation import pose_keys
 from gazedrake.task_model import OPTION_MEAN_DURATIONS as D
 from gazedrake.task_model import ArmPosition, HandStatus, Option
 
@@ -92,6 +94,40 @@ def test_one_candidates_gain_is_unbiased_for_the_papers_v_p_minus_v_o(q, model):
     truth = gv.fixation_values(q, outlook, belief, fixation, model, 20000, SuccessModel(0.01), np.random.default_rng(1),
                                np.array([True]), current)[0] - current
     assert truth > 0.05
+    assert abs(np.mean(estimates) - truth) < 3 * np.std(estimates) / np.sqrt(len(estimates)) + 2e-3
+
+
+def _seen_from(belief, fixation, times):
+    """``belief`` as seen ``times`` times before from the pose of ``fixation``."""
+    return dc.replace(belief, pose_sightings=((int(pose_keys(fixation[None])[0]), times),))
+
+
+def _sharing(model, fraction):
+    """``model`` with every cell's error a ``fraction`` shared by the sightings from one pose."""
+    return ObservationModel(model.bin_edges, model.means, model.covs, model.counts, model.eye_position,
+                            shared_fractions=np.full(model.n_cells, fraction))
+
+
+@pytest.mark.parametrize("spread, times, shared", [(0.008, 2, 0.5), (0.005, 2, 0.5), (0.005, 1, 0.3),
+                                                   (0.008, 0, 0.5)])
+def test_one_candidates_gain_is_unbiased_under_repeat_weights(q, model, spread, times, shared):
+    """A look from a pose the belief was seen from before weighs less
+    (repeat weights 0.17 to 0.55 here, 1 for a first sighting); the
+    estimate is still unbiased for eq. 5's V^p - V^o. At 5 mm the no-look
+    choice is the grasp, whose value depends on the aim (so the look's
+    better aim counts); at 8 mm it is moveToObject."""
+    model = _sharing(model, shared)
+    belief = _belief(5, (0.4, -0.15), spread)
+    fixation = belief.position3 + np.array([0.02, 0.01, 0.0])
+    belief = _seen_from(belief, fixation, times)
+    fixation = fixation[None]
+    assert np.all(gv.repeat_weights(belief, fixation, model) < 1.0) == (times > 0)
+    estimates = [_gains(q, model, belief, fixation, seed)[0] for seed in range(400)]
+    outlook = ArmOutlook("right", TO_GRASP, 5)
+    current = gv.current_value(q, outlook, belief, SuccessModel(0.01))
+    truth = gv.fixation_values(q, outlook, belief, fixation, model, 40000, SuccessModel(0.01), np.random.default_rng(1),
+                               np.array([True]), current)[0] - current
+    assert truth > 0.02
     assert abs(np.mean(estimates) - truth) < 3 * np.std(estimates) / np.sqrt(len(estimates)) + 2e-3
 
 

@@ -54,11 +54,11 @@ def reference_imagined_beliefs(belief, fixations, observations, model):
     predicted = particles[None] + table[..., :2] - origin
     lxx, lxy, lyy = np.moveaxis(table[..., 2:5], -1, 0)
     log_det = table[..., 5]
-    repeat = gv.repeat_weights(belief, fixations, model)[:, None]
+    repeat = gv.repeat_weights(belief, fixations, model)[:, keep]
     lxx, lxy, lyy = repeat * lxx, repeat * lxy, repeat * lyy
     lin_x = lxx * predicted[..., 0] + lxy * predicted[..., 1]
     lin_y = lxy * predicted[..., 0] + lyy * predicted[..., 1]
-    constant = (-0.5 * (predicted[..., 0] * lin_x + predicted[..., 1] * lin_y) - 0.5 * repeat * log_det
+    constant = (-0.5 * (predicted[..., 0] * lin_x + predicted[..., 1] * lin_y) - 0.5 * log_det + np.log(repeat)
                 + np.log(belief.weights[keep]))
     coefficients = np.stack([-0.5 * lxx, -lxy, -0.5 * lyy, lin_x, lin_y, constant], axis=1)
     ox, oy = np.moveaxis(observations - origin, -1, 0)
@@ -145,7 +145,8 @@ def test_box_probability_saturates_where_the_normal_cdf_does():
 
 
 def test_imaginary_observations_are_the_model_samples_bit_for_bit():
-    """Drawn from the pair cells, the observations are those ``model.sample`` gives on the same draws."""
+    """Drawn from the pair cells, the observations of a first sighting are those ``model.sample`` gives on the
+    same draws."""
     model = _skewed_model()
     belief = _belief(np.random.default_rng(8), 300, zero_weights=40)
     fixations = _fixations(np.random.default_rng(9), 6)

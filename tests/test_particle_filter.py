@@ -393,3 +393,21 @@ def test_reweight_output_is_a_distribution(raw_weights, log_likelihoods):
     assert posterior.sum() == pytest.approx(1.0, abs=1e-9)
     if not explained:
         np.testing.assert_allclose(posterior, weights)
+
+
+def test_a_repeat_sighting_weighs_by_the_gaussian_with_its_covariance_inflated():
+    """log N(omega; mu, cov / w), checked against scipy's density, for
+    weights from the floor to 1 (1: the model's own likelihood)."""
+    from scipy.stats import multivariate_normal
+
+    from gazedrake.perception.particle_filter import MIN_REPEAT_WEIGHT, repeat_log_likelihood
+
+    rng = np.random.default_rng(21)
+    for w in (1.0, 0.6, 0.17, 1e-3, 0.0):
+        a = rng.normal(0.0, 0.01, (2, 2))
+        cov = a @ a.T + 1e-5 * np.eye(2)
+        mu, omega = rng.normal(0.0, 0.02, (2, 2))
+        model_ll = multivariate_normal(mu, cov).logpdf(omega)
+        log_normaliser = multivariate_normal(mu, cov).logpdf(mu)
+        expected = multivariate_normal(mu, cov / max(w, MIN_REPEAT_WEIGHT)).logpdf(omega)
+        assert repeat_log_likelihood(model_ll, log_normaliser, w) == pytest.approx(expected, rel=1e-12)

@@ -188,9 +188,9 @@ class GazeProblem:
         return self.entity_in_view[:, self.entity_ids == entity_id].any(axis=1)
 
     def repeat_weights(self, entity_id: int) -> np.ndarray:
-        """(C,): ``gaze_values.repeat_weights`` of ``entity_id``'s belief at every
-        candidate, computed once per entity (elementwise, so a subset of
-        candidates takes its rows)."""
+        """(C, P): ``gaze_values.repeat_weights`` of ``entity_id``'s belief at
+        every candidate, computed once per entity (row by row, so a subset
+        of candidates takes its rows)."""
         if entity_id not in self._repeat_weights:
             self._repeat_weights[entity_id] = gv.repeat_weights(self.belief(entity_id), self.candidates, self.model)
         return self._repeat_weights[entity_id]

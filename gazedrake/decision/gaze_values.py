@@ -86,7 +86,7 @@ from gazedrake.arm_model.qmdp import (
 from gazedrake.decision import imagination_kernels as kernels
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import EntityBelief, repeat_weight
+from gazedrake.perception.particle_filter import MIN_REPEAT_WEIGHT, EntityBelief, repeat_weight
 from gazedrake.perception.triangulation import pose_keys
 from gazedrake.task_model import ArmState, TableStatus
 
@@ -179,12 +179,15 @@ def imaginary_observations(
 ) -> np.ndarray:
     """M imaginary estimates of the entity per fixation, shape (C, M, 2).
 
-    Each picks a particle by weight and draws from the model's Gaussian at
-    (fixation, that particle at the belief's height), as ``model.sample``
-    does (the same draws from ``rng``, the same values).
+    Each picks a particle by weight and draws from the Gaussian the memory
+    would weigh it by: the model's at (fixation, that particle at the
+    belief's height), as ``model.sample`` draws it, its covariance inflated
+    by the look's repeat weight (``repeat_weights``).
     """
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
-    return _sample_observations(belief, _particle_cells(belief, fixations, model), model, n_observations, rng)
+    cells = _particle_cells(belief, fixations, model)
+    return _sample_observations(belief, cells, model, n_observations, rng, repeat_weights(belief, fixations, model,
+                                                                                           cells))
 
 
 def _particle_cells(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
@@ -196,13 +199,15 @@ def _particle_cells(belief: EntityBelief, fixations: np.ndarray, model: Observat
 
 
 def _sample_observations(belief: EntityBelief, cells: np.ndarray, model: ObservationModel, n_observations: int,
-                         rng: np.random.Generator) -> np.ndarray:
-    """``imaginary_observations`` given the cells (C, P) of every (fixation, particle)."""
+                         rng: np.random.Generator, repeat: np.ndarray) -> np.ndarray:
+    """``imaginary_observations`` given the cells (C, P) of every (fixation,
+    particle) and their repeat weights (C, P)."""
     n_fixations = cells.shape[0]
     picks = _draw_particles(belief.weights, (n_fixations, n_observations), rng)
     xy = belief.particles[picks.ravel()]
-    rows = cells[np.arange(n_fixations)[:, None], picks].ravel()
-    return model.sample_in_cells(rows, xy, rng).reshape(n_fixations, n_observations, 2)
+    pairs = (np.arange(n_fixations)[:, None], picks)
+    spread = 1.0 if np.all(repeat == 1.0) else 1.0 / np.sqrt(repeat[pairs].ravel())
+    return model.sample_in_cells(cells[pairs].ravel(), xy, rng, spread).reshape(n_fixations, n_observations, 2)
 
 
 class ImaginedBeliefs(NamedTuple):
@@ -218,18 +223,23 @@ class ImaginedBeliefs(NamedTuple):
     means: np.ndarray
 
 
-def repeat_weights(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel) -> np.ndarray:
-    """(C,): the weight a look from each fixation would get in the memory
-    (``particle_filter.repeat_weight``), the shared fraction taken at the
-    belief mean."""
+def repeat_weights(belief: EntityBelief, fixations: np.ndarray, model: ObservationModel,
+                   cells: np.ndarray | None = None) -> np.ndarray:
+    """(C, P): the repeat weight the memory would give a look from each
+    fixation, per particle (``particle_filter.repeat_weight`` of the
+    sighting's number from that pose and the shared fraction of the
+    particle's cell, floored at ``MIN_REPEAT_WEIGHT``); ``cells`` (C, P):
+    the pairs' cells, when known (``_particle_cells``)."""
+    shape = (fixations.shape[0], belief.particles.shape[0])
     if not belief.pose_sightings:
-        return np.ones(fixations.shape[0])  # a first sighting weighs 1 whatever the shared fraction
+        return np.ones(shape)  # a first sighting weighs 1 whatever the shared fraction
     sightings = dict(belief.pose_sightings)
     repeats = np.array([sightings.get(key, 0) + 1 for key in pose_keys(fixations).tolist()])
     if np.all(repeats <= 1):
-        return np.ones(repeats.size)
-    at_mean = np.broadcast_to(belief.position3, fixations.shape)
-    return repeat_weight(repeats, model.shared_fraction(fixations, at_mean))
+        return np.ones(shape)
+    cells = _particle_cells(belief, fixations, model) if cells is None else cells
+    weights = repeat_weight(np.broadcast_to(repeats[:, None], shape), model.shared_fractions[cells])
+    return np.maximum(weights, MIN_REPEAT_WEIGHT)
 
 
 def imagined_beliefs(
@@ -244,24 +254,28 @@ def imagined_beliefs(
     maximum is 0, then one numpy ``exp`` and a compiled normalisation that
     also gives the means; all in float64. Every imaginary observation is
     drawn from one of the particles, so some particle always explains it
-    (reweight's re-seed case does not arise). As in the memory, the
-    likelihood of a look from a pose the entity was already seen from is
-    weighted by ``particle_filter.repeat_weight``.
+    (reweight's re-seed case does not arise). As in the memory, a look from
+    a pose the entity was already seen from weighs each particle by the
+    Gaussian with its covariance inflated by the repeat weight
+    (``particle_filter.repeat_log_likelihood``).
     """
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
-    return _posteriors(belief, fixations, np.asarray(observations, dtype=float), model,
-                       _particle_cells(belief, fixations, model), repeat_weights(belief, fixations, model))
+    cells = _particle_cells(belief, fixations, model)
+    return _posteriors(belief, fixations, np.asarray(observations, dtype=float), model, cells,
+                       repeat_weights(belief, fixations, model, cells))
 
 
 def _posteriors(belief: EntityBelief, fixations: np.ndarray, observations: np.ndarray, model: ObservationModel,
                 cells: np.ndarray, repeat: np.ndarray) -> ImaginedBeliefs:
     """``imagined_beliefs`` given the cells (C, P) of every (fixation, particle)
-    and the repeat weights (C,) of the fixations (``repeat_weights``)."""
+    and their repeat weights (C, P) (``repeat_weights``)."""
     keep = belief.weights > 0
     particles = np.ascontiguousarray(belief.particles[keep], dtype=float)
+    repeat = np.asarray(repeat, dtype=float)
     if not keep.all():
         cells = np.ascontiguousarray(cells[:, keep])
-    repeat = np.asarray(repeat, dtype=float)
+        repeat = repeat[:, keep]
+    repeat = np.ascontiguousarray(repeat)
     weights = np.empty(observations.shape[:2] + (particles.shape[0],))
     kernels.log_posteriors(np.ascontiguousarray(observations[..., 0]), np.ascontiguousarray(observations[..., 1]),
                            cells, model.cell_precisions, particles, repeat, np.log(belief.weights[keep]), weights)
@@ -313,11 +327,11 @@ def imagine_at(
     """``imaginary_observations`` at ``fixations`` (C, 3) and the posteriors they give
     (``imagined_beliefs``): the same draws from ``rng`` and the same values, the
     cells of every (fixation, particle) looked up once for both. ``repeat``
-    (C,): the fixations' ``repeat_weights`` when the caller has them."""
+    (C, P): the pairs' ``repeat_weights`` when the caller has them."""
     cells = _particle_cells(belief, fixations, model)
-    observations = _sample_observations(belief, cells, model, n_observations, rng)
     if repeat is None:
-        repeat = repeat_weights(belief, fixations, model)
+        repeat = repeat_weights(belief, fixations, model, cells)
+    observations = _sample_observations(belief, cells, model, n_observations, rng, repeat)
     return _posteriors(belief, fixations, observations, model, cells, repeat)
 
 

@@ -162,7 +162,7 @@ def decision_gains(
 ) -> np.ndarray:
     """Unbiased common-random-numbers gain (C,) of a look from each fixation
     (C, 3) that sees the entity, for one decision, undiscounted (module docstring).
-    ``repeat`` (C,): the fixations' ``gaze_values.repeat_weights``, when known."""
+    ``repeat`` (C, P): the pairs' ``gaze_values.repeat_weights``, when known."""
     fixations = np.atleast_2d(np.asarray(fixations, dtype=float))
     if fixations.shape[0] == 0:
         return np.zeros(0)

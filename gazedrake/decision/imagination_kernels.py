@@ -43,14 +43,15 @@ def log_posteriors(observations_x, observations_y, cells, cell_table, particles,
     ``observations_x/y`` (C, M) and ``particles`` (P, 2) are table
     coordinates; ``cells`` (C, P) the model cell of each (fixation,
     particle); ``cell_table`` rows are (error mean x, y, precision xx, xy,
-    yy, log det cov); ``repeat`` (C,) the repeat weight of each fixation;
-    ``log_prior`` (P,) the log prior weights. The log weight of particle g
-    after observation omega at fixation c is
+    yy, log det cov); ``repeat`` (C, P) the repeat weight w of each
+    (fixation, particle), positive; ``log_prior`` (P,) the log prior
+    weights. The log weight of particle g after observation omega at
+    fixation c is
 
-        log prior(g) + repeat * (-0.5 (omega - mu)^T Lambda (omega - mu) - 0.5 log det cov),
+        log prior(g) - 0.5 w (omega - mu)^T Lambda (omega - mu) - 0.5 log det cov + log w,
 
     mu = g + cell mean, Lambda the cell precision: the log of
-    ``weight(g) * N(omega; mu, cov) ** repeat`` up to a constant per row.
+    ``weight(g) * N(omega; mu, cov / w)`` up to a constant per row.
     """
     n_fixations, n_observations = observations_x.shape
     n_particles = particles.shape[0]
@@ -65,10 +66,11 @@ def log_posteriors(observations_x, observations_y, cells, cell_table, particles,
             row = cells[c, p]
             mu_x[p] = particles[p, 0] + cell_table[row, 0]
             mu_y[p] = particles[p, 1] + cell_table[row, 1]
-            lxx[p] = repeat[c] * cell_table[row, 2]
-            lxy[p] = repeat[c] * cell_table[row, 3]
-            lyy[p] = repeat[c] * cell_table[row, 4]
-            offset[p] = log_prior[p] - 0.5 * repeat[c] * cell_table[row, 5]
+            w = repeat[c, p]
+            lxx[p] = w * cell_table[row, 2]
+            lxy[p] = w * cell_table[row, 3]
+            lyy[p] = w * cell_table[row, 4]
+            offset[p] = log_prior[p] - 0.5 * cell_table[row, 5] + math.log(w)
         for m in range(n_observations):
             ox, oy = observations_x[c, m], observations_y[c, m]
             row = out[c, m]

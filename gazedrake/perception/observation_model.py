@@ -477,6 +477,12 @@ class ObservationModel:
         strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1].astype(np.intp)
         return np.concatenate(interior).astype(float), offsets, strides
 
+    @property
+    def log_normalisers(self) -> np.ndarray:
+        """Per cell: log of its Gaussian's density at the mean, -log(2 pi) -
+        log det(cov) / 2; (cells,), read-only."""
+        return self._table[:, 5]
+
     @functools.cached_property
     def cell_precisions(self) -> np.ndarray:
         """Per cell: error mean x, y, precision xx, xy, yy, log det(cov); (cells, 6), read-only
@@ -523,12 +529,15 @@ class ObservationModel:
         positions = np.atleast_2d(np.asarray(positions, dtype=float))
         return self.sample_in_cells(self.cell_index(fixations, positions), positions, rng)
 
-    def sample_in_cells(self, cells: np.ndarray, positions: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    def sample_in_cells(self, cells: np.ndarray, positions: np.ndarray, rng: np.random.Generator,
+                        spread=1.0) -> np.ndarray:
         """Imaginary observations (N, 2): the x, y of ``positions`` (N, >= 2)
         plus an error drawn from each one's cell of ``cells`` (N,), looked
-        up before (``cell_index``, ``pair_cells``)."""
+        up before (``cell_index``, ``pair_cells``), its deviation from the
+        cell mean scaled by ``spread`` (scalar or (N,): 1 / sqrt(w) draws
+        from the covariance inflated to cov / w)."""
         mx, my, l11, l21, l22, _ = self._table.take(cells, axis=0).T
-        z0, z1 = rng.standard_normal((2, mx.size))
+        z0, z1 = spread * rng.standard_normal((2, mx.size))
         return np.column_stack([positions[:, 0] + mx + l11 * z0, positions[:, 1] + my + l21 * z0 + l22 * z1])
 
     def save(self, path: str | PathLike) -> None:

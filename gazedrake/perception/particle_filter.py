@@ -10,8 +10,12 @@ grasped, and dropped when the object is placed.
 Sightings from one camera pose share the pose's error (the joint readings,
 ``triangulation.pose_key``), so they are not independent: a belief counts its
 sightings per pose, and the n-th one from a pose it was already seen from is
-weighted by ``repeat_weight`` (the information it adds beyond the earlier
-ones when a fraction rho of the error variance is shared).
+weighted by ``repeat_weight`` w (the information it adds beyond the earlier
+ones when a fraction rho of the error variance is shared): its likelihood
+is the model's Gaussian with the covariance inflated to cov / w
+(``repeat_log_likelihood``), a normalised density, so that an imagined
+sighting drawn from that same Gaussian gives posteriors whose average is the
+prior (``decision.gaze_values``).
 
 The per-entity functions are pure: they return a new ``EntityBelief`` and never
 modify their input, so the gaze arbiter can apply imaginary observations to a
@@ -120,6 +124,21 @@ def repeat_weight(n, shared_fraction) -> np.ndarray:
     n, rho = np.broadcast_arrays(np.asarray(n, dtype=float), np.asarray(shared_fraction, dtype=float))
     weights = particle_kernels.repeat_weights(np.ascontiguousarray(n).ravel(), np.ascontiguousarray(rho).ravel())
     return weights.reshape(n.shape)
+
+
+MIN_REPEAT_WEIGHT = 1e-6
+"""The smallest repeat weight a likelihood takes: a sighting whose whole
+error is shared (weight 0) would have an infinite covariance; at this
+weight it moves no belief measurably."""
+
+
+def repeat_log_likelihood(log_likelihood, log_normaliser, weight) -> np.ndarray:
+    """log N(omega; mu, cov / w) from log N(omega; mu, cov) (``log_likelihood``)
+    and that Gaussian's log normaliser, log N(mu; mu, cov): a sighting of
+    repeat weight w (floored at ``MIN_REPEAT_WEIGHT``) is a sighting whose
+    error covariance is cov / w. In two dimensions, w (ll - c) + c + log w."""
+    w = np.maximum(weight, MIN_REPEAT_WEIGHT)
+    return w * (log_likelihood - log_normaliser) + log_normaliser + np.log(w)
 
 
 def sightings_from(belief: EntityBelief, key: int) -> int:
@@ -297,7 +316,8 @@ def _update_many(beliefs, observations, fixation, model, rng, **changes) -> list
     key = pose_key(fixation)
     repeats = [sightings_from(b, key) + 1 for b in beliefs]
     if max(repeats) > 1:  # a first sighting from a pose weighs 1 whatever the shared fraction
-        ll = ll * repeat_weight(np.repeat(repeats, n), model.shared_fractions[cells])
+        ll = repeat_log_likelihood(ll, model.log_normalisers[cells],
+                                   repeat_weight(np.repeat(repeats, n), model.shared_fractions[cells]))
     weights, explained = reweight(np.stack([b.weights for b in beliefs]), ll.reshape(len(beliefs), n))
     degenerate = np.flatnonzero(explained & (effective_sample_size(weights) < n / 2))
     if degenerate.size:
