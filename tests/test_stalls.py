@@ -1,6 +1,13 @@
 """The stalled-arm signatures read from trial logs (experiment/stalls.py)."""
 
-from gazedrake.experiment.stalls import IDLE_SECONDS, LOOP_LENGTH, arm_stalls, markdown_stalls
+from gazedrake.experiment.stalls import (
+    IDLE_SECONDS,
+    LOOP_LENGTH,
+    REACH_LOOP_LENGTH,
+    arm_stalls,
+    markdown_stalls,
+    reach_loop,
+)
 
 
 def _start(time, arm, option):
@@ -13,7 +20,8 @@ def test_a_trial_that_places_its_objects_has_no_stall():
               _start(4.0, "right", "moveToContainer"), _start(7.0, "right", "moveToContainer"),
               _start(10.0, "right", "releaseObject"), {"time": 11.0, "event": "release", "arm": "right"},
               _start(11.0, "right", "moveToTable")]
-    assert arm_stalls(events, duration=300.0) == {"longest_container_run": 2, "longest_held_idle": 3.0}
+    assert arm_stalls(events, duration=300.0) == {"longest_container_run": 2, "longest_held_idle": 3.0,
+                                                  "longest_reach_loop": 0}
 
 
 def test_a_container_loop_and_an_arm_held_idle_are_found_on_either_arm():
@@ -29,8 +37,22 @@ def test_a_failed_grasp_holds_nothing():
     assert arm_stalls(events, duration=300.0)["longest_held_idle"] == 0.0
 
 
+def _end(arm, option, target, success):
+    return {"time": 0.0, "event": "option_end", "arm": arm, "option": option, "target": target, "success": success}
+
+
+def test_a_reach_loop_is_the_longest_run_of_failed_moves_to_one_target():
+    right = [_end("right", "moveToObject", 7, False)] * 3 + [_end("right", "moveToObject", 8, False)] * 2
+    right += [_end("right", "moveToObject", 8, True), _end("right", "moveToObject", 8, False)]
+    left = [_end("left", "moveToContainer", 1, False)] * 4 + [_end("left", "graspObject", 1, False)]
+    left += [_end("left", "moveToContainer", 1, False)] * 2
+    events = [e for pair in zip(right, left) for e in pair]   # the arms interleave
+    assert reach_loop(events, "right") == 3 and reach_loop(events, "left") == 4
+    assert arm_stalls(events, duration=300.0)["longest_reach_loop"] == 4
+
+
 def test_the_table_counts_the_trials_of_each_condition():
     table = markdown_stalls({"zero, reward, 1 cm": [
-        {"longest_container_run": 4, "longest_held_idle": 0.0},
-        {"longest_container_run": 1, "longest_held_idle": 70.0}]})
-    assert "| zero, reward, 1 cm | 2 | 1 | 4 | 1 | 70 |" in table
+        {"longest_container_run": 4, "longest_held_idle": 0.0, "longest_reach_loop": REACH_LOOP_LENGTH + 5},
+        {"longest_container_run": 1, "longest_held_idle": 70.0, "longest_reach_loop": 2}]})
+    assert f"| zero, reward, 1 cm | 2 | 1 | 4 | 1 | 70 | 1 | {REACH_LOOP_LENGTH + 5} |" in table

@@ -1,14 +1,16 @@
-"""Stalled arms, read from trial event logs: the signatures of the two
-faults the studies found (README, "Stalls found by the studies, and
-their fixes"), in which a look expected to show an entity brings no
-sighting and the same look is chosen again; kept to show that no trial
-stalls so.
+"""Stalled arms, read from trial event logs: the signatures of the faults
+the studies found (README, "Stalls found by the studies, and their
+fixes", and "Known defects"), in which a look expected to show an entity
+brings no sighting and the same look is chosen again, or a confidently
+wrong belief sends an arm to the same wrong place again and again.
 
 - **Container loop**: an arm starts moveToContainer ``LOOP_LENGTH`` or
   more times in a row (its hand over a container it cannot see, so it
   never releases).
 - **Held and idle**: an arm holding an object starts no option for
   ``IDLE_SECONDS`` or more (it waits for a container it never finds).
+- **Reach loop**: an arm's moves to one target (moveToObject or
+  moveToContainer) fail ``REACH_LOOP_LENGTH`` or more times in a row.
 
 Reads the logs only; runs no trial.
 """
@@ -22,15 +24,26 @@ LOOP_LENGTH = 3
 is the Q-MDP choice working as meant; two retries means the look that
 should have settled the release did not."""
 
+REACH_LOOP_LENGTH = 10
+"""Failed moves to one target in a row that make a reach loop: a move
+fails when the belief is off by more than the grasp sensitivity, and a
+look between two tries usually mends it; ten failures in a row (about
+30 s of reaching) mean the memory holds on to a wrong place."""
+
+_REACHES = ("moveToObject", "moveToContainer")
+"""The options that reach for a target entity."""
+
 IDLE_SECONDS = 60.0
 """Seconds an arm holding an object starts no option before it counts as
 idle: an option lasts 1-3 s (Table II), so a minute is twenty of them."""
 
 
 def arm_stalls(events, duration: float) -> dict:
-    """The longest moveToContainer run and the longest time an arm held an
-    object without starting an option, over both arms of one trial."""
+    """The longest moveToContainer run, the longest time an arm held an
+    object without starting an option, and the longest run of failed moves
+    to one target, over both arms of one trial."""
     longest_run, longest_idle = 0, 0.0
+    longest_reach_loop = max((reach_loop(events, arm) for arm in {e.get("arm") for e in events}), default=0)
     for arm in {e["arm"] for e in events if e["event"] == "option_start"}:
         run, holding, last = 0, False, 0.0
         for event in (e for e in events if e.get("arm") == arm):
@@ -46,7 +59,22 @@ def arm_stalls(events, duration: float) -> dict:
                 holding = False
         if holding:
             longest_idle = max(longest_idle, duration - last)
-    return {"longest_container_run": longest_run, "longest_held_idle": longest_idle}
+    return {"longest_container_run": longest_run, "longest_held_idle": longest_idle,
+            "longest_reach_loop": longest_reach_loop}
+
+
+def reach_loop(events, arm: str) -> int:
+    """The longest run of ``arm``'s failed moves to one target, consecutive
+    among its ended options (any other ending breaks the run)."""
+    longest, run, target = 0, 0, None
+    for event in events:
+        if event["event"] != "option_end" or event.get("arm") != arm:
+            continue
+        failed_reach = event["option"] in _REACHES and not event["success"]
+        run = run + 1 if failed_reach and event["target"] == target else int(failed_reach)
+        target = event["target"] if failed_reach else None
+        longest = max(longest, run)
+    return longest
 
 
 def stalls_by_condition(rows, log_dir: Path) -> dict:
@@ -60,16 +88,20 @@ def stalls_by_condition(rows, log_dir: Path) -> dict:
 
 def markdown_stalls(by_label: dict) -> str:
     """Per condition: logged trials, those with a container loop, those
-    with an arm held and idle, and the longest of each."""
+    with an arm held and idle, those with a reach loop, and the longest of
+    each."""
     head = ["condition", "trials", f"with a container loop ({LOOP_LENGTH}+ moveToContainer in a row)",
-            "longest run", f"with an arm holding an object idle {IDLE_SECONDS:g} s+", "longest idle (s)"]
+            "longest run", f"with an arm holding an object idle {IDLE_SECONDS:g} s+", "longest idle (s)",
+            f"with a reach loop ({REACH_LOOP_LENGTH}+ failed moves to one target in a row)", "longest loop"]
     lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
     for label, trials in by_label.items():
         runs = [t["longest_container_run"] for t in trials]
         idles = [t["longest_held_idle"] for t in trials]
+        loops = [t["longest_reach_loop"] for t in trials]
         lines.append("| " + " | ".join([
             label, str(len(trials)), str(sum(r >= LOOP_LENGTH for r in runs)), str(max(runs)),
-            str(sum(i >= IDLE_SECONDS for i in idles)), f"{max(idles):.0f}"]) + " |")
+            str(sum(i >= IDLE_SECONDS for i in idles)), f"{max(idles):.0f}",
+            str(sum(n >= REACH_LOOP_LENGTH for n in loops)), str(max(loops))]) + " |")
     return "\n".join([
         "Stalled arms (the signatures of the stalls found by the studies, README; from the trial logs, "
         "`experiment/stalls.py`):", "",
