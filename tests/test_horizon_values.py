@@ -85,18 +85,6 @@ def test_a_look_that_cannot_change_the_decision_is_worth_exactly_zero(q, model):
         np.testing.assert_allclose(_gains(q, model, tight, fixations, seed), 0.0, atol=1e-9)
 
 
-def test_one_candidates_gain_is_unbiased_for_the_papers_v_p_minus_v_o(q, model):
-    belief = _belief(5, (0.4, -0.15), 0.008)
-    fixation = belief.position3[None]
-    estimates = [_gains(q, model, belief, fixation, seed)[0] for seed in range(300)]
-    outlook = ArmOutlook("right", TO_GRASP, 5)
-    current = gv.current_value(q, outlook, belief, SuccessModel(0.01))
-    truth = gv.fixation_values(q, outlook, belief, fixation, model, 20000, SuccessModel(0.01), np.random.default_rng(1),
-                               np.array([True]), current)[0] - current
-    assert truth > 0.05
-    assert abs(np.mean(estimates) - truth) < 3 * np.std(estimates) / np.sqrt(len(estimates)) + 2e-3
-
-
 def _seen_from(belief, fixation, times):
     """``belief`` as seen ``times`` times before from the pose of ``fixation``."""
     return dc.replace(belief, pose_sightings=((int(pose_keys(fixation[None])[0]), times),))
@@ -108,12 +96,12 @@ def _sharing(model, fraction):
                             shared_fractions=np.full(model.n_cells, fraction))
 
 
-@pytest.mark.parametrize("spread, times, shared", [(0.008, 2, 0.5), (0.005, 2, 0.5), (0.005, 1, 0.3),
-                                                   (0.008, 0, 0.5)])
-def test_one_candidates_gain_is_unbiased_under_repeat_weights(q, model, spread, times, shared):
-    """A look from a pose the belief was seen from before weighs less
-    (repeat weights 0.17 to 0.55 here, 1 for a first sighting); the
-    estimate is still unbiased for eq. 5's V^p - V^o. At 5 mm the no-look
+@pytest.mark.parametrize("spread, times, shared", [(0.008, 0, 0.0), (0.005, 0, 0.5), (0.008, 2, 0.5),
+                                                   (0.005, 2, 0.5), (0.005, 1, 0.3)])
+def test_one_candidates_gain_is_unbiased_for_the_papers_v_p_minus_v_o(q, model, spread, times, shared):
+    """A first sighting, and a look from a pose the belief was seen from
+    before, which weighs less (repeat weights 0.17 to 0.55 here); the
+    estimate is unbiased for eq. 5's V^p - V^o either way. At 5 mm the no-look
     choice is the grasp, whose value depends on the aim (so the look's
     better aim counts); at 8 mm it is moveToObject."""
     model = _sharing(model, shared)
