@@ -168,11 +168,53 @@ class _EventSystem:
                 self.context.SetDiscreteState(index, value)
 
 
+def _leaf_systems(root) -> list:
+    """The leaf systems of ``root`` (a Diagram, however deeply nested, or
+    one LeafSystem), depth first in each diagram's order: the order in
+    which the systems were added when the diagrams nest as they were
+    built (the station's, then the agent's, then the top level's)."""
+    if not isinstance(root, Diagram):
+        return [root]
+    return [leaf for system in root.GetSystems()
+            for leaf in _leaf_systems(system)]
+
+
 def _event_systems(root) -> list:
-    """The systems of ``root`` (a Diagram or one LeafSystem) that publish a
-    ``next_update_time``, in the diagram's order."""
-    systems = root.GetSystems() if isinstance(root, Diagram) else [root]
-    return [s for s in systems if s.HasOutputPort(NEXT_UPDATE_TIME)]
+    """The leaf systems of ``root`` that publish a ``next_update_time``, in
+    the diagrams' order (``_leaf_systems``)."""
+    return [s for s in _leaf_systems(root) if s.HasOutputPort(NEXT_UPDATE_TIME)]
+
+
+def _writing_leaf(system, output_index):
+    """The leaf system whose output port is ``system``'s output
+    ``output_index``: itself, or the one a Diagram exported."""
+    while isinstance(system, Diagram):
+        system, output_index = system.get_output_port_locator(output_index)
+    return system
+
+
+def _reading_leaves(system, input_index) -> list:
+    """The leaf systems that read ``system``'s input ``input_index``:
+    itself, or those a Diagram exported it to."""
+    if not isinstance(system, Diagram):
+        return [system]
+    return [leaf for inner, index in system.GetInputPortLocators(input_index)
+            for leaf in _reading_leaves(inner, index)]
+
+
+def _leaf_feeds(root) -> dict:
+    """Leaf system -> the leaf systems whose inputs its outputs are
+    connected to, through every level of nested diagrams."""
+    feeds = {}
+    diagrams = [root]
+    while diagrams:
+        diagram = diagrams.pop()
+        for (reader, i), (writer, j) in diagram.connection_map().items():
+            feeds.setdefault(_writing_leaf(writer, j), set()).update(
+                _reading_leaves(reader, i))
+        diagrams.extend(s for s in diagram.GetSystems()
+                        if isinstance(s, Diagram))
+    return feeds
 
 
 def _readers(root, event_systems) -> dict:
@@ -181,9 +223,7 @@ def _readers(root, event_systems) -> dict:
     system's every output depends on its every input)."""
     if not isinstance(root, Diagram):
         return {s: [] for s in event_systems}
-    feeds = {}
-    for (reader, _), (writer, _) in root.connection_map().items():
-        feeds.setdefault(writer, set()).add(reader)
+    feeds = _leaf_feeds(root)
     is_event = set(event_systems)
     readers = {}
     for source in event_systems:

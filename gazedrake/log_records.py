@@ -96,3 +96,14 @@ def DeclareLogRecords(system) -> int:
     index = system.DeclareAbstractState(Value(LogRecords()))
     system.DeclareStateOutputPort(LOG_RECORDS, index)
     return index
+
+
+def ExportLogRecords(builder, prefix: str):
+    """Exports the ``LOG_RECORDS`` port of every system of ``builder`` (a
+    ``DiagramBuilder``) that logs, as ``<prefix>.<system name>``, in the
+    order the systems were added: the event clock's order, which the
+    trial log keeps (``trial_log.EventLogSink``)."""
+    for system in builder.GetSystems():
+        if system.HasOutputPort(LOG_RECORDS):
+            builder.ExportOutput(system.GetOutputPort(LOG_RECORDS),
+                                 f"{prefix}.{system.get_name()}")

@@ -164,3 +164,26 @@ class ArmStatus(Immutable):
     arm_position: ArmPosition = ArmPosition.OUTSIDE_TABLE
     hand_status: HandStatus = HandStatus.EMPTY
     held_id: int = -1
+
+
+@dc.dataclass(frozen=True)
+class OptionCommand(Immutable):
+    """What an arm's policy tells the arm (from each ArmOptionChooser of
+    the agent to its ArmOptionController in the station).
+
+    While the arm is idle, ``option`` is the option it runs next (an
+    ``Option``; None: wait) and ``target_id`` its target (-1 for none);
+    while an option runs, ``target_id`` is that option's target.
+    ``target_position`` is the latest estimate of the target's centre
+    (None when none is known): where an option starts for, and what a
+    move under way re-targets on. ``estimate_version`` tells estimates
+    apart (``BeliefSet.version``), so that the arm re-plans only on a new
+    one. ``record`` is what the log keeps of the choice, as (field, value)
+    pairs: the success the policy predicts for a grasp or release, the
+    goal another rule would have taken."""
+
+    option: int | None = None
+    target_id: int = -1
+    target_position: np.ndarray | None = None
+    estimate_version: int = -1
+    record: tuple = ()

@@ -130,17 +130,13 @@ def RunTrial(scenario: Scenario, *, meshcat=None, live=False,
 
 
 DIAGRAM_ROWS = (
-    ("gaze_arbiter", "gaze_controller", "plant_positions"),
-    ("positions_to_poses", "scene_graph", "rgbd_sensor_right_eye"),
-    ("detector", "triangulator", "visual_memory", "oracle_beliefs"),
-    ("right_arm", "world", "left_arm"),
+    ("station",),
+    ("agent",),
     ("trial_log",),
 )
-"""The block diagram's rows, top to bottom, by system name: the loop of a
-trial folded into rows of about three, so that the diagram is about as
-wide as it is tall and reads at README width (the gaze's decision and the
-postures; the scene and the eye's image; perception and memory; the arms
-and the world; the log). A system on no row goes where dot puts it."""
+"""The block diagram's rows, top to bottom, by system name: the station,
+the agent that reads and drives its ports, and the log of both. A system
+on no row goes where dot puts it."""
 
 
 def ReadableDot(dot: str) -> str:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from gazedrake.diagram import search_points
+from gazedrake.agent import search_points
 from gazedrake.experiment import map_diagnosis as diagnosis
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.scenario import (
@@ -110,7 +110,7 @@ def _height(scenario) -> float:
 
 
 def _search_points(scenario) -> np.ndarray:
-    """The trials' search points (``diagram.search_points``), which read
+    """The trials' search points (``agent.search_points``), which read
     only the object height from the scene."""
     return search_points(scenario, types.SimpleNamespace(object_height=lambda: _height(scenario)))
 

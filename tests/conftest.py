@@ -70,9 +70,15 @@ class LoggedSystem:
     Context in the Diagram's), then ``start`` opens the log and makes the
     event clock."""
 
-    def __init__(self, system):
+    def __init__(self, system, *, partners=(), connections=()):
+        """``partners`` are further systems of the Diagram, ``connections``
+        (output port, input port) pairs among them and ``system``."""
         builder = DiagramBuilder()
         builder.AddSystem(system)
+        for partner in partners:
+            builder.AddSystem(partner)
+        for output, input_ in connections:
+            builder.Connect(output, input_)
         self.sink = builder.AddNamedSystem("trial_log", EventLogSink(
             producers=[system.get_name()]))
         builder.Connect(system.GetOutputPort(LOG_RECORDS),

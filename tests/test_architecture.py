@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import PortDataType
+from pydrake.systems.framework import Diagram, PortDataType
 
 from gazedrake.diagram import MakeGazeStation
 from gazedrake.scenario import Scenario
@@ -42,6 +42,7 @@ FLOORS = (
     ("perception",),
     ("decision", "control"),
     ("scenario", "replay", "trial_log"),
+    ("station", "agent"),
     ("diagram", "workspace_reach"),
     ("trial",),
     ("experiment",),
@@ -335,9 +336,8 @@ def test_every_abstract_port_of_the_diagram_has_a_typed_model(overrides):
     for group, fields in overrides.items():
         for key, value in fields.items():
             setattr(getattr(scenario, group), key, value)
-    diagram = MakeGazeStation(scenario).diagram
     untyped = []
-    for system in diagram.GetSystems():
+    for system in _leaf_systems(MakeGazeStation(scenario).diagram):
         ports = [system.get_input_port(i)
                  for i in range(system.num_input_ports())]
         ports += [system.get_output_port(i)
@@ -352,11 +352,18 @@ def test_every_abstract_port_of_the_diagram_has_a_typed_model(overrides):
     assert untyped == []
 
 
+def _leaf_systems(system) -> list:
+    """The leaf systems of ``system``, through every nested Diagram."""
+    if not isinstance(system, Diagram):
+        return [system]
+    return [leaf for child in system.GetSystems() for leaf in _leaf_systems(child)]
+
+
 def test_a_diagram_loads_each_learnt_file_once(monkeypatch):
-    from gazedrake import diagram
+    from gazedrake import agent
 
     loads = {"model": 0, "q": 0}
-    load_model, load_q = diagram.ObservationModel.load, diagram.load_q
+    load_model, load_q = agent.ObservationModel.load, agent.load_q
 
     def counted_model(path):
         loads["model"] += 1
@@ -366,8 +373,8 @@ def test_a_diagram_loads_each_learnt_file_once(monkeypatch):
         loads["q"] += 1
         return load_q(path)
 
-    monkeypatch.setattr(diagram.ObservationModel, "load", counted_model)
-    monkeypatch.setattr(diagram, "load_q", counted_q)
+    monkeypatch.setattr(agent.ObservationModel, "load", counted_model)
+    monkeypatch.setattr(agent, "load_q", counted_q)
     MakeGazeStation(Scenario())
     assert loads == {"model": 1, "q": 1}
 

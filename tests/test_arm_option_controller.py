@@ -1,5 +1,6 @@
-"""ArmOptionController as a device under test: options run to their end
-time, report their outcome and re-target when the belief moves."""
+"""ArmOptionController as a device under test, commanded by its
+ArmOptionChooser: options run to their end time, report their outcome
+and re-target when the belief moves."""
 
 import numpy as np
 import pytest
@@ -7,11 +8,12 @@ from conftest import LoggedSystem, deterministic_scenario
 from pydrake.systems.framework import DiagramBuilder
 
 from gazedrake.control.arm_option_controller import MOVING, ArmOptionController
-from gazedrake.diagram import _arm_settings
+from gazedrake.control.option_chooser import ArmOptionChooser
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import WorldState
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.robot.arm_ik import ArmInverseKinematics
+from gazedrake.station import arm_settings
 from gazedrake.task_model import ArmPosition, HandStatus, ObjectStatus, Option
 from gazedrake.world.scene import AddScene, MakeHumanoidPlant
 
@@ -56,26 +58,37 @@ def harness():
 
 
 def _harness(policy):
-    """The right arm with ``policy``, entity 5 on the table and believed
-    where it is."""
+    """The right arm commanded by its chooser with ``policy``, entity 5 on
+    the table and believed where it is. The last item fixes the
+    beliefs."""
     scenario = deterministic_scenario()
     scene = AddScene(DiagramBuilder(), scenario)
+    settings = arm_settings(scenario, scene)
     arm = ArmOptionController(
-        side="right", settings=_arm_settings(scenario, scene),
-        ik_solver=ArmInverseKinematics(plant=MakeHumanoidPlant(), side="right"),
-        policy=policy)
-    logged = LoggedSystem(arm)
+        side="right", settings=settings,
+        ik_solver=ArmInverseKinematics(plant=MakeHumanoidPlant(), side="right"))
+    chooser = ArmOptionChooser(side="right", policy=policy,
+                               mean_durations=settings.mean_durations)
+    logged = LoggedSystem(arm, partners=[chooser], connections=[
+        (arm.GetOutputPort(name), chooser.GetInputPort(name))
+        for name in ("controller_state", "palm_position")] + [
+        (chooser.GetOutputPort("option_command"),
+         arm.GetInputPort("option_command"))])
     context = logged.context
+    chooser_context = chooser.GetMyMutableContextFromRoot(logged.root_context)
+
+    def fix_beliefs(beliefs):
+        chooser.GetInputPort("beliefs").FixValue(chooser_context, beliefs)
+
     arm.GetInputPort("world_state").FixValue(context,
                                              _world([0.25, -0.10]))
-    arm.GetInputPort("beliefs").FixValue(context,
-                                         _beliefs([0.25, -0.10], 1))
+    fix_beliefs(_beliefs([0.25, -0.10], 1))
     clock = logged.start()
-    return arm, context, clock, logged.log
+    return arm, context, clock, logged.log, fix_beliefs
 
 
 def test_move_ends_on_time_with_its_outcome(harness):
-    arm, context, clock, log = harness
+    arm, context, clock, log, fix_beliefs = harness
     clock.AdvanceTo(0.05)
     state = arm.controller_state(context)
     assert state.phase == MOVING and state.option == Option.MOVE_TO_OBJECT
@@ -97,7 +110,7 @@ def test_move_ends_on_time_with_its_outcome(harness):
 
 def test_a_wrong_belief_means_a_failed_reach(harness):
     """The hand goes where the belief says; the truth, 2 cm away, decides."""
-    arm, context, clock, log = harness
+    arm, context, clock, log, fix_beliefs = harness
     arm.GetInputPort("world_state").FixValue(context, _world([0.25, -0.08]))
     clock.AdvanceTo(0.05)
     clock.AdvanceTo(arm.controller_state(context).t_end + 0.02)
@@ -107,9 +120,9 @@ def test_a_wrong_belief_means_a_failed_reach(harness):
 
 
 def test_a_moved_belief_retargets_the_move(harness):
-    arm, context, clock, log = harness
+    arm, context, clock, log, fix_beliefs = harness
     clock.AdvanceTo(1.0)
-    arm.GetInputPort("beliefs").FixValue(context, _beliefs([0.27, -0.06], 2))
+    fix_beliefs(_beliefs([0.27, -0.06], 2))
     clock.AdvanceTo(1.05)
     assert log.count("retarget") == 1
     state = arm.controller_state(context)
@@ -120,10 +133,9 @@ def test_a_moved_belief_retargets_the_move(harness):
 
 
 def test_a_tiny_belief_change_does_not_replan(harness):
-    arm, context, clock, log = harness
+    arm, context, clock, log, fix_beliefs = harness
     clock.AdvanceTo(1.0)
-    arm.GetInputPort("beliefs").FixValue(context,
-                                         _beliefs([0.2505, -0.10], 2))
+    fix_beliefs(_beliefs([0.2505, -0.10], 2))
     clock.AdvanceTo(1.05)
     assert log.count("retarget") == 0
 
@@ -131,13 +143,13 @@ def test_a_tiny_belief_change_does_not_replan(harness):
 def test_the_palm_at_the_goal_follows_the_goal(harness):
     """The palm the outlook is given is the forward kinematics of the
     current ``q_goal``, also after a re-target replaced it."""
-    arm, context, clock, _ = harness
+    arm, context, clock, _, fix_beliefs = harness
     clock.AdvanceTo(1.0)
     before = arm.controller_state(context)
     palm = arm._palm_at_goal(before)
     np.testing.assert_array_equal(palm, arm.palm_position(before.q_goal))
     assert not palm.flags.writeable
-    arm.GetInputPort("beliefs").FixValue(context, _beliefs([0.27, -0.06], 2))
+    fix_beliefs(_beliefs([0.27, -0.06], 2))
     clock.AdvanceTo(1.05)
     after = arm.controller_state(context)
     assert not np.array_equal(after.q_goal, before.q_goal)
@@ -146,7 +158,7 @@ def test_the_palm_at_the_goal_follows_the_goal(harness):
 
 
 def test_joint_path_is_continuous(harness):
-    arm, context, clock, _ = harness
+    arm, context, clock, _, fix_beliefs = harness
     previous = arm.GetOutputPort("q").Eval(context).copy()
     for t in np.arange(0.01, 3.5, 0.01):
         clock.AdvanceTo(t)
@@ -175,7 +187,7 @@ def test_the_arm_reports_the_object_the_magnet_took():
     """The magnet takes the object nearest the palm: on a crowded table a
     neighbour of the target. The arm must report the object it really
     holds (the memory follows it), not the one it aimed at."""
-    arm, context, clock, log = _harness(GraspObjectPolicy())
+    arm, context, clock, log, _ = _harness(GraspObjectPolicy())
     neighbour_slot = OBJECT_SLOT + 1
     world = _world([0.25, -0.10])
     status, positions = world.status.copy(), world.positions.copy()

@@ -1,21 +1,18 @@
 """The arm's next-decision outlook: the state its option under way ends in,
 tableStatus and the gating entity as its policy reads them, whether it
-needs a search; and the controller's ``outlook`` port publishes it."""
+needs a search; and the arm's chooser publishes it on its ``outlook``
+port."""
 
 import dataclasses as dc
 
 import pytest
-from conftest import deterministic_scenario
-from pydrake.systems.framework import DiagramBuilder
 
-from gazedrake.control.arm_option_controller import IDLE, MOVING, ArmControllerState, ArmOptionController
+from gazedrake.control.arm_option_controller import IDLE, MOVING, ArmControllerState, palm_position
+from gazedrake.control.option_chooser import ArmOptionChooser
 from gazedrake.control.policies import ScriptedPolicy, SideAssignment, arm_outlook
-from gazedrake.diagram import _arm_settings
-from gazedrake.messages import ArmOutlook, WorldState
+from gazedrake.messages import ArmOutlook
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
-from gazedrake.robot.arm_ik import ArmInverseKinematics
-from gazedrake.task_model import ArmPosition, HandStatus, Option, TableStatus
-from gazedrake.world.scene import AddScene, MakeHumanoidPlant
+from gazedrake.task_model import OPTION_MEAN_DURATIONS, ArmPosition, HandStatus, Option, TableStatus
 
 SIDES = SideAssignment(table_centre_y=0.0, container_ids={"right": 0, "left": 1})
 RIGHT_OBJECT, LEFT_OBJECT, RIGHT_CONTAINER = 5, 6, 0
@@ -64,23 +61,21 @@ def test_outlook_of_the_next_decision(arm, beliefs, expected):
     assert outlook.side == "right" and outlook.target_id == arm.target_id
 
 
-def test_the_controller_publishes_its_policy_outlook():
-    scenario = deterministic_scenario()
-    scene = AddScene(DiagramBuilder(), scenario)
+def test_the_chooser_publishes_its_policy_outlook():
     policy = ScriptedPolicy(sides=SIDES)
-    arm = ArmOptionController(
-        side="right", settings=_arm_settings(scenario, scene),
-        ik_solver=ArmInverseKinematics(plant=MakeHumanoidPlant(), side="right"), policy=policy)
-    context = arm.CreateDefaultContext()
-    arm.GetInputPort("world_state").FixValue(context, WorldState())
+    chooser = ArmOptionChooser(side="right", policy=policy, mean_durations=OPTION_MEAN_DURATIONS)
+    context = chooser.CreateDefaultContext()
+    state = ArmControllerState()
+    chooser.GetInputPort("controller_state").FixValue(context, state)
+    chooser.GetInputPort("palm_position").FixValue(context, palm_position("right", state.q_goal))
     beliefs = _beliefs(RIGHT_OBJECT)
-    arm.GetInputPort("beliefs").FixValue(context, beliefs)
-    published = arm.GetOutputPort("outlook").Eval(context)
+    chooser.GetInputPort("beliefs").FixValue(context, beliefs)
+    published = chooser.GetOutputPort("outlook").Eval(context)
     assert isinstance(published, ArmOutlook)
-    state = arm.controller_state(context)
-    assert published == policy.outlook("right", state, beliefs, palm=arm.palm_position(state.q_goal),
-                                       durations=_arm_settings(scenario, scene).mean_durations)
+    assert published == policy.outlook("right", state, beliefs, palm=palm_position("right", state.q_goal),
+                                       durations=OPTION_MEAN_DURATIONS)
     assert published.then_entity_id == RIGHT_OBJECT and published.then_at > published.decision_at
-    status = arm.GetOutputPort("status").Eval(context)
-    assert (status.arm_position, status.hand_status, status.held_id) == (
-        ArmPosition.OUTSIDE_TABLE, HandStatus.EMPTY, -1)
+    command = chooser.GetOutputPort("option_command").Eval(context)
+    assert (command.option, command.target_id, command.estimate_version) == (
+        Option.MOVE_TO_OBJECT, RIGHT_OBJECT, beliefs.version)
+    assert list(command.target_position) == [0.27, -0.10, 0.02]

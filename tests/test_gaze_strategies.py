@@ -190,7 +190,7 @@ def test_each_container_is_held_whole_by_the_view_of_its_usual_place_only(fov):
     passed the left spawn region's view, whose image cuts the container at the border."""
     from types import SimpleNamespace
 
-    from gazedrake.diagram import container_places, container_views, search_points
+    from gazedrake.agent import container_places, container_views, search_points
     from gazedrake.scenario import LoadScenario
     from gazedrake.world.scene_models import OBJECT_RADIUS
     scenario = LoadScenario(data=f"camera: {{focal: !FovDegrees {{y: {fov}}}}}", check_files=False)

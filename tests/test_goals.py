@@ -213,7 +213,7 @@ chosen: the default (nearest goals, both arms, the paper's strategies)
 must keep them bit for bit. The release then aimed at the container's
 estimate, so the trial runs with ``arms.release_offset`` zero; that it
 still matches shows too that the container views computed from each
-fixation's own eye (``diagram.container_views``) left the default
+fixation's own eye (``agent.container_views``) left the default
 trial as it was."""
 
 

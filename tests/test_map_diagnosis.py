@@ -67,7 +67,7 @@ def test_model_difference_of_a_model_with_itself_is_nil():
 
 
 def _coverage(fov_y_deg):
-    from gazedrake.diagram import search_points
+    from gazedrake.agent import search_points
     from gazedrake.scenario import LoadScenario
     scenario = LoadScenario(data=f"camera: {{focal: !FovDegrees {{y: {fov_y_deg!r}}}}}", check_files=False)
     height = scenario.table.top_height + 0.02

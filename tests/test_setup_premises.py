@@ -289,11 +289,11 @@ def test_a_palm_to_the_outside_of_its_container_leaves_it_seen():
 
 def test_a_view_judged_to_hold_a_container_shows_it_clear_of_the_border():
     """At the map's fields of view, every search view the gaze judges to
-    hold a container's usual place whole (``diagram.container_views``)
+    hold a container's usual place whole (``agent.container_views``)
     renders the container with a blob clear of the image border, as the
     triangulator needs. (The earlier test, every corner of the box in the
     frustum from the current eye, failed this at 46.3 degrees.)"""
-    from gazedrake.diagram import container_views, search_points
+    from gazedrake.agent import container_views, search_points
     from gazedrake.perception.detection import detect_entities
     from gazedrake.perception.rig import RenderRig
     from gazedrake.scenario import LoadScenario

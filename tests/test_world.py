@@ -5,8 +5,8 @@ import pytest
 from conftest import LoggedSystem
 from pydrake.systems.framework import DiagramBuilder
 
-from gazedrake.diagram import _task_rules
 from gazedrake.scenario import Scenario
+from gazedrake.station import task_rules
 from gazedrake.task_model import ObjectStatus
 from gazedrake.world import task
 from gazedrake.world.scene import AddScene, object_pool_size
@@ -22,7 +22,7 @@ class WorldHarness:
         scenario = Scenario()
         scenario.task.grasp_sensitivity = SENSITIVITY
         scene = AddScene(DiagramBuilder(), scenario)
-        self.rules = _task_rules(scenario, scene)
+        self.rules = task_rules(scenario, scene)
         self.world = World(rules=self.rules, pool_size=6,
                            initial_objects=initial_objects)
         logged = LoggedSystem(self.world)

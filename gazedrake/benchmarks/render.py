@@ -39,9 +39,9 @@ def render_ms(pool: int, points: np.ndarray) -> tuple[float, float]:
     simulator = Simulator(station.diagram)
     simulator.Initialize()
     context = simulator.get_mutable_context()
-    gaze = station.diagram.GetSubsystemByName("gaze_controller")
+    gaze = station.gaze
     gaze_context = gaze.GetMyMutableContextFromRoot(context)
-    camera = station.diagram.GetSubsystemByName(
+    camera = station.station.diagram.GetSubsystemByName(
         f"rgbd_sensor_{scenario.camera.name}")
     camera_context = camera.GetMyContextFromRoot(context)
     label_image = camera.GetOutputPort("label_image")

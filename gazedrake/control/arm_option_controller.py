@@ -1,13 +1,16 @@
 """ArmOptionController: runs one arm's options of Table II as discrete events.
 
-When an option ends, the arm's policy picks the next one from the arm's
-Table I state and the current beliefs. The option's palm goal comes from the
-belief about its target, Drake's InverseKinematics turns it into arm angles
-(palm down), and the arm follows a joint-space min-jerk path for a duration
-drawn around the Table II mean. While it moves, a changed estimate of the
-target re-plans the rest of the path. The option ends at its end time;
-graspObject and releaseObject end one handshake later at the same instant,
-when the World has acted on the magnet (see ``gazedrake.event_clock``).
+The station's side of an arm, what a real arm's controllers do: it runs
+the option it is commanded (``messages.OptionCommand``, from the agent's
+``ArmOptionChooser``) once it is idle. The option's palm goal comes from
+the command's estimate of its target, Drake's InverseKinematics turns it
+into arm angles (palm down), and the arm follows a joint-space min-jerk
+path for a duration drawn around the Table II mean. While it moves, a
+changed estimate of the target re-plans the rest of the path. The option
+ends at its end time; graspObject and releaseObject end one handshake
+later at the same instant, when the World has acted on the magnet (see
+``gazedrake.event_clock``); the next option starts one round after the
+end, when the chooser has seen the arm idle.
 
 Where a move ends is decided by the truth, as in the paper ("armPosition is
 onObject" iff the hand is within the threshold of the object): the hand goes
@@ -15,7 +18,7 @@ where the belief says, and the outcome (``option_execution.reach_outcome``)
 compares the palm with the true object or container, so a wrong belief
 means a failed move. The arm learns the outcome as the simulator's robot
 did. Before a grasp or release the arm logs the success its policy
-predicts, for the calibration benchmark.
+predicts (the command's ``record``), for the calibration benchmark.
 """
 
 import dataclasses as dc
@@ -28,8 +31,7 @@ from gazedrake.control import option_execution as execution
 from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
-from gazedrake.messages import ArmOutlook, ArmStatus, WorldState
-from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.messages import ArmStatus, OptionCommand, WorldState
 from gazedrake.random_streams import stream_rng
 from gazedrake.robot import icub_kinematics as ik
 from gazedrake.robot.min_jerk import min_jerk
@@ -83,6 +85,7 @@ class ArmControllerState(Immutable):
     option_count: int = 0
     failure_count: int = 0
     beliefs_version: int = -1
+    """The ``OptionCommand.estimate_version`` last acted on."""
 
     def arm_state(self, table_status: TableStatus) -> ArmState:
         return ArmState(self.arm_position, self.hand_status, table_status)
@@ -127,47 +130,56 @@ class ArmSettings:
     """Container entity id -> its true centre (x, y)."""
 
 
+def palm_position(side, q_arm) -> np.ndarray:
+    """Palm centre in the world frame at arm angles ``q_arm`` (iKin forward
+    kinematics)."""
+    pose = ik.X_WORLD_ROOT @ ik.palm_pose_root(side, q_arm)
+    return pose[:3, 3]
+
+
 class ArmOptionController(LeafSystem):
-    """Runs one arm's options and publishes its joint angles.
+    """Runs one arm's commanded options and publishes its joint angles.
 
     .. pydrake_system::
 
         name: ArmOptionController
         input_ports:
-        - beliefs
+        - option_command
         - world_state
         output_ports:
         - q
         - palm_position
         - grip
         - status
-        - outlook
+        - controller_state
         - log_records
         - next_update_time
 
-    ``beliefs`` is a ``BeliefSet``; ``world_state`` the World's
-    ``WorldState`` (read only for the magnet handshake). ``q`` holds the 7
-    arm angles. ``status`` is the ``messages.ArmStatus`` (the hand, for the
-    memory), ``outlook`` the ``messages.ArmOutlook`` (the arm's next
-    decision as its policy will face it, for the gaze strategies),
-    ``log_records`` the option starts, re-targets and ends of the latest
-    update that made any (``gazedrake.log_records``), ``next_update_time``
-    the end of the option under way.
+    ``option_command`` is the ``messages.OptionCommand`` of the arm's
+    policy; ``world_state`` the World's ``WorldState`` (read for the
+    magnet handshake and for the outcome of a move, the truth). ``q``
+    holds the 7 arm angles. ``status`` is the ``messages.ArmStatus`` (the
+    hand, for the memory), ``controller_state`` the whole
+    ``ArmControllerState`` (the option under way and the arm's Table I
+    state, for its policy), ``log_records`` the option starts,
+    re-targets and ends of the latest update that made any
+    (``gazedrake.log_records``), ``next_update_time`` the end of the
+    option under way.
     """
 
-    def __init__(self, *, side, settings: ArmSettings, ik_solver, policy):
+    def __init__(self, *, side, settings: ArmSettings, ik_solver):
         super().__init__()
         self._side = side
         self._arm = SIDES.index(side)
         self._settings = settings
         self._ik = ik_solver
-        self._policy = policy
         self._last_palm_at_goal = (None, None)
-        self._beliefs = self.DeclareAbstractInputPort(
-            "beliefs", Value(BeliefSet()))
+        self._command = self.DeclareAbstractInputPort(
+            "option_command", Value(OptionCommand()))
         self._world = self.DeclareAbstractInputPort(
             "world_state", Value(WorldState()))
         self._index = self.DeclareAbstractState(Value(ArmControllerState()))
+        self.DeclareStateOutputPort("controller_state", self._index)
         state_ticket = {self.abstract_state_ticket(self._index),
                         self.time_ticket()}
         self.DeclareVectorOutputPort("q", BasicVector(7), self._CalcQ,
@@ -181,10 +193,6 @@ class ArmOptionController(LeafSystem):
         self.DeclareAbstractOutputPort(
             "status", lambda: Value(ArmStatus()), self._CalcStatus,
             prerequisites_of_calc={self.abstract_state_ticket(self._index)})
-        self.DeclareAbstractOutputPort(
-            "outlook", lambda: Value(ArmOutlook()), self._CalcOutlook,
-            prerequisites_of_calc={self.abstract_state_ticket(self._index),
-                                   self._beliefs.ticket()})
         DeclareEventUpdate(
             self, update=self._Update,
             next_update_time=self._CalcNextUpdateTime,
@@ -194,15 +202,11 @@ class ArmOptionController(LeafSystem):
         return context.get_abstract_state(self._index).get_value()
 
     def palm_position(self, q_arm) -> np.ndarray:
-        """Palm centre in the world frame (iKin forward kinematics)."""
-        pose = ik.X_WORLD_ROOT @ ik.palm_pose_root(self._side, q_arm)
-        return pose[:3, 3]
+        return palm_position(self._side, q_arm)
 
     def _palm_at_goal(self, current) -> np.ndarray:
-        """The palm where the option under way leaves it, read-only. The
-        outlook asks at every change of the beliefs, the goal changes only
-        when an option starts or re-targets: the last answer is kept,
-        keyed by the (never-changed) ``q_goal`` array itself."""
+        """The palm where the option under way leaves it (the last answer
+        is kept, keyed by the never-changed ``q_goal`` array itself)."""
         q_goal, palm = self._last_palm_at_goal
         if current.q_goal is not q_goal:
             palm = frozen_array(self.palm_position(current.q_goal))
@@ -219,13 +223,6 @@ class ArmOptionController(LeafSystem):
 
     def _CalcStatus(self, context, output):
         output.set_value(self.controller_state(context).status())
-
-    def _CalcOutlook(self, context, output):
-        current = self.controller_state(context)
-        output.set_value(self._policy.outlook(
-            self._side, current, self._beliefs.Eval(context),
-            palm=self._palm_at_goal(current),
-            durations=self._settings.mean_durations))
 
     def _CalcNextUpdateTime(self, context, output):
         current = self.controller_state(context)
@@ -245,7 +242,7 @@ class ArmOptionController(LeafSystem):
             world = self._world.Eval(context)
             if world.grip_seen[self._arm] == current.grip:
                 current = self._end_hand_option(current, world, time, log)
-        if current.phase == IDLE:
+        if current.phase == IDLE and before.phase == IDLE:
             current = self._start_next(current, context, time, log)
         if current is not before:
             state.get_mutable_abstract_state(self._index).set_value(current)
@@ -254,19 +251,19 @@ class ArmOptionController(LeafSystem):
         log.publish(context, state, self._log_index)
 
     def _start_next(self, current, context, time, log):
-        """Asks the policy for the next option; an idle arm asks again only
-        when the beliefs have changed."""
-        beliefs = self._beliefs.Eval(context)
-        if current.option == WAITING and \
-                beliefs.version == current.beliefs_version:
-            return current
+        """Starts the commanded option. The command answers the state in
+        the Context, so an arm that has just become idle starts in the next
+        round; an idle arm takes a new wait only on new estimates."""
+        command = self._command.Eval(context)
+        if command.option is None:
+            if current.option == WAITING and \
+                    command.estimate_version == current.beliefs_version:
+                return current
+            return dc.replace(current, option=WAITING,
+                              beliefs_version=command.estimate_version)
+        option, target_id = Option(command.option), command.target_id
         q_now = current.q_at(time)
         palm_now = self.palm_position(q_now)
-        choice = self._policy.choose(self._side, current, beliefs, palm_now)
-        if choice is None:
-            return dc.replace(current, option=WAITING,
-                              beliefs_version=beliefs.version)
-        option, target_id = choice
         s = self._settings
         rng = stream_rng(s.seed, f"{self._side}_arm", current.option_count)
         duration = execution.draw_duration(
@@ -274,53 +271,41 @@ class ArmOptionController(LeafSystem):
         moves = option != Option.RELEASE_OBJECT
         error = execution.draw_reach_error(
             s.reach_error_std if moves else 0.0, rng)
-        goal = self._goal(option, target_id, beliefs, palm_now)
+        goal = self._goal(option, command.target_position, palm_now)
         solution = self._ik.solve(goal + error, q_now) if moves else None
         q_goal = solution.q_arm if moves else q_now
         reached = (not moves) or bool(solution.success)
         log.record(time, "option_start", arm=self._side,
                    option=OPTION_NAMES[option], target=target_id, goal=goal,
-                   duration=duration,
-                   **self._prediction(option, current, beliefs),
-                   **self._policy.choice_record(self._side, option, beliefs,
-                                                palm_now))
+                   duration=duration, **dict(command.record))
         return dc.replace(
             current, phase=MOVING, option=int(option), target_id=target_id,
             t_start=time, t_end=time + duration, q_start=frozen_array(q_now),
             q_goal=frozen_array(q_goal), goal=frozen_array(goal),
             reach_error=frozen_array(error), reached=bool(reached),
             option_count=current.option_count + 1,
-            beliefs_version=beliefs.version)
+            beliefs_version=command.estimate_version)
 
-    def _prediction(self, option, current, beliefs) -> dict:
-        """The success the policy predicts for a grasp or release about to
-        start (``predicted_success``), for the log; nothing otherwise."""
-        if option not in (Option.GRASP_OBJECT, Option.RELEASE_OBJECT):
-            return {}
-        p = self._policy.success_probability(self._side, current, beliefs)
-        return {} if p is None else {"predicted_success": float(p)}
-
-    def _goal(self, option, target_id, beliefs: BeliefSet, palm_now):
-        """The palm goal of ``option`` from the beliefs; ``palm_now`` is
-        used only by the untargeted releaseObject (None will do for the
-        ``TARGETED_OPTIONS``)."""
-        target = beliefs.get(target_id) if target_id >= 0 else None
-        position = None if target is None else target.position3
+    def _goal(self, option, position, palm_now):
+        """The palm goal of ``option`` for its target's estimated centre
+        ``position``; ``palm_now`` is used only by the untargeted
+        releaseObject (None will do for the ``TARGETED_OPTIONS``)."""
         return execution.palm_goal(option, position, palm_now, self._side,
                                    self._settings.geometry)
 
     def _retarget(self, current, context, time, log):
         """Re-plans the rest of a targeted move whose target's estimate has
         moved by more than the re-target distance."""
-        beliefs = self._beliefs.Eval(context)
-        if (beliefs.version == current.beliefs_version
+        command = self._command.Eval(context)
+        if (command.estimate_version == current.beliefs_version
                 or current.option not in execution.TARGETED_OPTIONS
-                or beliefs.get(current.target_id) is None):
+                or command.target_position is None):
             return current
-        goal = self._goal(current.option, current.target_id, beliefs, None)
+        goal = self._goal(current.option, command.target_position, None)
         if np.linalg.norm(goal - current.goal) <= \
                 self._settings.retarget_distance:
-            return dc.replace(current, beliefs_version=beliefs.version)
+            return dc.replace(current,
+                              beliefs_version=command.estimate_version)
         q_now = current.q_at(time)
         solution = self._ik.solve(goal + current.reach_error, q_now)
         reached = bool(solution.success)
@@ -329,7 +314,7 @@ class ArmOptionController(LeafSystem):
         return dc.replace(
             current, t_start=time, q_start=frozen_array(q_now),
             q_goal=frozen_array(solution.q_arm), goal=frozen_array(goal),
-            reached=bool(reached), beliefs_version=beliefs.version)
+            reached=bool(reached), beliefs_version=command.estimate_version)
 
     def _end_motion(self, current, context, time, log):
         option = Option(current.option)

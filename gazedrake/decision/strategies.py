@@ -185,7 +185,7 @@ class ProblemSettings:
     """Radius (m) of the objects: which spawn cells a view sees whole."""
     container_views: dict
     """Side -> (S,): whether each search point's view holds the usual
-    place of that side's container whole (``diagram.container_views``)."""
+    place of that side's container whole (``agent.container_views``)."""
     n_observations: int
     fixation_cycle_time: float
     diffusion_std: float = 0.01

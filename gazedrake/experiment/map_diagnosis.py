@@ -42,7 +42,7 @@ from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy, spawn_cel
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 
 SEARCH_POINT_NAMES = ("table centre", "right spawn region", "right container", "left spawn region", "left container")
-"""The search points in ``diagram.search_points`` order."""
+"""The search points in ``agent.search_points`` order."""
 
 CHI2_95_2D = 5.991
 """95% quantile of the chi-square distribution with 2 degrees of freedom."""

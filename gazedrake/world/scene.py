@@ -42,22 +42,15 @@ class Entity:
 
 
 @dc.dataclass
-class Scene:
-    """The finalized plant and what the systems need to know about it."""
+class SceneLayout:
+    """What the Scenario says of the scene without building it: its
+    entities, where the containers are welded and the table's height.
+    The agent is built from this; the station's ``Scene`` adds the plant."""
 
-    plant: MultibodyPlant
-    scene_graph: SceneGraph
     containers: dict[str, Entity]
     objects: list[Entity]
     container_positions: dict[str, np.ndarray]
     """Centre of each container's base, world frame."""
-
-    label_to_entity: dict[int, int]
-    """Render label (plant body index) -> entity id."""
-
-    object_position_start: int
-    """Index of the first object's position in the plant's position vector;
-    each object has 7 (quaternion, then xyz)."""
 
     table_height: float
 
@@ -68,6 +61,36 @@ class Scene:
     def object_height(self) -> float:
         """Height of an object's centre resting on the table."""
         return self.table_height + OBJECT_RADIUS
+
+
+def scene_layout(scenario) -> SceneLayout:
+    """The layout of the scene ``scenario`` describes: the two containers
+    on their sides and a pool of ``object_pool_size`` objects."""
+    table = scenario.table
+    containers = {side: Entity(CONTAINER_ENTITY_IDS[side], "container",
+                               f"{side}_container", side) for side in SIDES}
+    positions = {side: np.array([*side_xy(scenario.workspace.container_xy,
+                                          side), table.top_height])
+                 for side in SIDES}
+    objects = [Entity(OBJECT_ENTITY_START + slot, "object", f"object_{slot}")
+               for slot in range(object_pool_size(scenario.task))]
+    return SceneLayout(containers=containers, objects=objects,
+                       container_positions=positions,
+                       table_height=table.top_height)
+
+
+@dc.dataclass
+class Scene(SceneLayout):
+    """The finalized plant, its SceneGraph and the layout they hold."""
+
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    label_to_entity: dict[int, int]
+    """Render label (plant body index) -> entity id."""
+
+    object_position_start: int
+    """Index of the first object's position in the plant's position vector;
+    each object has 7 (quaternion, then xyz)."""
 
 
 def object_pool_size(task) -> int:
@@ -118,31 +141,23 @@ def AddScene(builder, scenario) -> Scene:
     parser = Parser(plant)
     _humanoid(plant, parser)
     table = scenario.table
+    layout = scene_layout(scenario)
     table_model = _add_model(parser, "table.sdf", "table")
     _weld(plant, plant.GetFrameByName("table_top", table_model),
           [*table.centre_xy, table.top_height])
-    containers, container_positions = {}, {}
-    for side in SIDES:
-        model = _add_model(parser, "container.sdf", f"{side}_container")
-        position = np.array([*side_xy(scenario.workspace.container_xy, side),
-                             table.top_height])
-        _weld(plant, plant.GetFrameByName("container", model), position)
-        containers[side] = Entity(CONTAINER_ENTITY_IDS[side], "container",
-                                  f"{side}_container", side)
-        container_positions[side] = position
-    objects = []
-    for slot in range(object_pool_size(scenario.task)):
-        _add_model(parser, "object.sdf", f"object_{slot}")
-        objects.append(Entity(OBJECT_ENTITY_START + slot, "object",
-                              f"object_{slot}"))
+    for side, container in layout.containers.items():
+        model = _add_model(parser, "container.sdf", container.body_name)
+        _weld(plant, plant.GetFrameByName("container", model),
+              layout.container_positions[side])
+    for entity in layout.objects:
+        _add_model(parser, "object.sdf", entity.body_name)
     plant.Finalize()
     _hide_head_from_camera(plant, scene_graph)
     return Scene(
-        plant=plant, scene_graph=scene_graph, containers=containers,
-        objects=objects, container_positions=container_positions,
-        label_to_entity=_labels(plant, [*containers.values(), *objects]),
-        object_position_start=_object_position_start(plant, objects),
-        table_height=table.top_height)
+        **{f.name: getattr(layout, f.name) for f in dc.fields(SceneLayout)},
+        plant=plant, scene_graph=scene_graph,
+        label_to_entity=_labels(plant, layout.entities),
+        object_position_start=_object_position_start(plant, layout.objects))
 
 
 def _body(plant, entity):

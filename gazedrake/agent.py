@@ -1,0 +1,306 @@
+"""The agent: what decides, as one Diagram built from the Scenario alone.
+
+    detections ─► Triangulator ─► VisualMemory (particle filters) ─beliefs─┐
+    {side}_arm.status, .palm_position ─► VisualMemory                      │
+    {side}_arm.controller_state ─► ArmOptionChooser x2 ◄───────────────────┤
+        ─► {side}_arm.option_command                                      │
+        ─outlook─► GazeArbiter ◄─ gaze_state ◄─────────────────────────────┘
+                   GazeArbiter ─► fixation_command (after the decision time)
+
+The counterpart of the station (``gazedrake.station``): its inputs are
+named as the station outputs they read, its outputs as the station inputs
+they drive, so ``diagram.MakeGazeStation`` connects the two by name and
+another agent (a learnt policy, a person, a bridge) can take its place.
+It knows the scene only as the Scenario describes it
+(``world.scene.SceneLayout``); only the ``oracle`` perception mode reads
+the truth, ``ground_truth.world_state``. Outputs: ``fixation_command``,
+``{side}_arm.option_command``, ``beliefs`` (for the replay) and one
+``log_records.<system>`` per system that logs.
+"""
+
+import dataclasses as dc
+import functools
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+
+from gazedrake.arm_model.outcomes import FOOTPRINT_HALF_SIZE
+from gazedrake.arm_model.qmdp import ArmModel, SuccessModel
+from gazedrake.arm_model.smdp import load_q
+from gazedrake.control.calibration_policy import GraspWhateverPolicy
+from gazedrake.control.option_chooser import ArmOptionChooser
+from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy, SideAssignment, ValueGoals
+from gazedrake.decision.arbiter import GazeArbiter
+from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy, strategy_entry
+from gazedrake.log_records import LOG_RECORDS, ExportLogRecords
+from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.oracle import OracleBeliefs
+from gazedrake.perception.projection import box_seen_whole
+from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camera_config
+from gazedrake.perception.triangulator import Triangulator, plane_heights
+from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
+from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
+from gazedrake.scenario import RepositoryPath, Scenario
+from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
+from gazedrake.world.scene import SceneLayout, scene_layout
+from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
+
+
+@dc.dataclass
+class Agent:
+    """The built agent and handles on its parts."""
+
+    diagram: object
+    choosers: dict
+    arbiter: GazeArbiter
+
+
+class _Shared:
+    """What several systems of the agent use, loaded or built once (the
+    learnt files only if some system needs them)."""
+
+    def __init__(self, scenario: Scenario, scene: SceneLayout):
+        self.scenario = scenario
+        self.scene = scene
+
+    @functools.cached_property
+    def observation_model(self) -> ObservationModel:
+        return ObservationModel.load(RepositoryPath(
+            self.scenario.perception.observation_model_file()))
+
+    @functools.cached_property
+    def learnt_q(self):
+        """The arm SMDP's learnt Q-values with the configuration they were
+        learnt under (``smdp.load_q``)."""
+        return load_q(RepositoryPath(self.scenario.policy.q_file))
+
+    @functools.cached_property
+    def arm_model(self) -> ArmModel:
+        """The arm SMDP's learnt Q-values, their discount and the success
+        model, for the arms' policy and the gaze alike."""
+        learnt = self.learnt_q
+        return ArmModel(q=learnt.q, discount=learnt.config.gamma, success=success_model(self.scenario))
+
+    @functools.cached_property
+    def sides(self) -> SideAssignment:
+        return SideAssignment(
+            table_centre_y=self.scenario.table.centre_xy[1],
+            container_ids={s: self.scene.containers[s].entity_id
+                           for s in SIDES},
+            value_goals=self.value_goals)
+
+    @property
+    def value_goals(self) -> ValueGoals | None:
+        """The arms' goal choice by value, or None for the nearest object."""
+        if self.scenario.policy.goal_choice != "value":
+            return None
+        return ValueGoals(
+            model=self.arm_model,
+            move_duration=self.scenario.arms.option_mean_durations[
+                Option.MOVE_TO_OBJECT],
+            step_reward=self.learnt_q.config.step_reward)
+
+    @functools.cached_property
+    def search_points(self) -> np.ndarray:
+        return search_points(self.scenario, self.scene)
+
+
+def success_model(scenario: Scenario) -> SuccessModel:
+    """When the arm's grasps and releases succeed, as its policy and the
+    gaze strategies predict it: the sensitivity, the reach error, the
+    container's footprint and, for the right arm (``for_side`` mirrors it),
+    where a release aims from the container's estimate."""
+    return SuccessModel(
+        sensitivity=scenario.task.grasp_sensitivity,
+        reach_error_std=scenario.arms.reach_error_std,
+        container_half_size=FOOTPRINT_HALF_SIZE,
+        release_offset=tuple(float(v) for v in scenario.arms.release_offset))
+
+
+def _table_centre(scenario: Scenario, scene: SceneLayout) -> np.ndarray:
+    return np.array([*scenario.table.centre_xy, scene.object_height()])
+
+
+def _policy(shared: _Shared, side: str):
+    scenario = shared.scenario
+    if side not in scenario.task.working_arms:
+        return RestingPolicy()
+    if scenario.policy.name == "scripted":
+        return ScriptedPolicy(sides=shared.sides)
+    policy = QmdpPolicy(model=shared.arm_model, sides=shared.sides)
+    return GraspWhateverPolicy(policy) if scenario.policy.calibration_grasps \
+        else policy
+
+
+def _add_choosers(builder, shared: _Shared) -> dict:
+    """Each arm's option chooser, reading the arm's state as exported
+    inputs."""
+    choosers = {}
+    for side in SIDES:
+        chooser = builder.AddNamedSystem(f"{side}_arm_policy", ArmOptionChooser(
+            side=side, policy=_policy(shared, side),
+            mean_durations=shared.scenario.arms.option_mean_durations))
+        builder.ExportInput(chooser.GetInputPort("controller_state"),
+                            f"{side}_arm.controller_state")
+        builder.ExportInput(chooser.GetInputPort("palm_position"),
+                            f"{side}_arm.palm_position")
+        builder.ExportOutput(chooser.GetOutputPort("option_command"),
+                             f"{side}_arm.option_command")
+        choosers[side] = chooser
+    return choosers
+
+
+def _add_beliefs(builder, shared: _Shared):
+    """The source of beliefs: the oracle, or camera -> triangulation ->
+    particle-filter memory. Returns the beliefs output port."""
+    scenario, scene = shared.scenario, shared.scene
+    if scenario.perception.mode == "oracle":
+        oracle = builder.AddNamedSystem("oracle_beliefs",
+                                        OracleBeliefs(scene=scene))
+        builder.ExportInput(oracle.GetInputPort("world_state"),
+                            "ground_truth.world_state")
+        builder.ExportInput(oracle.GetInputPort("detections"), "detections")
+        return oracle.GetOutputPort("beliefs")
+    perception = scenario.perception
+    triangulator = builder.AddNamedSystem("triangulator", Triangulator(
+        camera_config=scenario.camera, heights=plane_heights(scene),
+        noise=NoiseModel(observation_noise=perception.observation_noise),
+        seed=scenario.random_seed,
+        object_ids=[e.entity_id for e in scene.objects],
+        min_visible_fraction=perception.min_visible_fraction))
+    builder.ExportInput(triangulator.GetInputPort("detections"), "detections")
+    memory = builder.AddNamedSystem("visual_memory", VisualMemorySystem(
+        settings=MemorySettings(
+            seed=scenario.random_seed, model=shared.observation_model,
+            n_particles=perception.n_particles,
+            diffusion_std=perception.diffusion_std,
+            unseen_interval=perception.unseen_interval,
+            kinds={e.entity_id: e.kind for e in scene.entities})))
+    builder.Connect(triangulator.GetOutputPort("observations"),
+                    memory.GetInputPort("observations"))
+    for side in SIDES:
+        builder.ExportInput(memory.GetInputPort(f"{side}_arm_status"),
+                            f"{side}_arm.status")
+        builder.ConnectInput(f"{side}_arm.palm_position",
+                             memory.GetInputPort(f"{side}_palm_position"))
+    return memory.GetOutputPort("beliefs")
+
+
+def search_points(scenario, scene) -> np.ndarray:
+    """The fixed candidate fixations for finding what is not yet known:
+    the table centre, and on each side the centre of the spawn region and
+    the usual place of the container."""
+    workspace = scenario.workspace
+    spawn_centre = [np.mean(workspace.spawn_x), np.mean(workspace.spawn_y)]
+    points = [_table_centre(scenario, scene)]
+    for side in SIDES:
+        for xy in (spawn_centre, workspace.container_xy):
+            points.append([*side_xy(xy, side), scene.object_height()])
+    return np.array(points)
+
+
+def container_places(scenario) -> dict:
+    """Side -> the usual place (3,) of its container's centre, which the
+    robot knows before it has seen the container."""
+    height = scenario.table.top_height + CONTAINER_SIZE[2] / 2
+    return {side: np.array([*side_xy(scenario.workspace.container_xy, side), height]) for side in SIDES}
+
+
+def container_views(scenario, points) -> dict:
+    """Side -> (S,): whether the view from each search point holds the
+    usual place of that side's container whole, nothing in front of it:
+    its box, projected from that fixation's own eye pose (the head angles
+    solved for the point) and rasterised as the projection detector does,
+    is seen clear of the image border (``projection.box_seen_whole``). A
+    search for a container never seen counts these views only; a test of
+    the box's corners against the frustum from the current eye passed one
+    whose blob the border cuts (README, "Stalls found by the studies")."""
+    camera = scenario.camera
+    intrinsics = intrinsics_from_camera_config(camera)
+    poses = [eye_pose_world(solve_head_angles(point)) for point in points]
+    return {side: np.array([box_seen_whole(camera_pose_world=pose, intrinsics=intrinsics, width=camera.width,
+                                           height=camera.height, centre=place, size=CONTAINER_SIZE)
+                            for pose in poses])
+            for side, place in container_places(scenario).items()}
+
+
+def spawn_regions(scenario, scene) -> dict:
+    """Side -> the centres (K, 3) of the equal cells that tile its spawn
+    region (``task_model.spawn_cells``): where the robot expects new objects."""
+    workspace = scenario.workspace
+    return {side: spawn_cells(workspace.spawn_x, workspace.spawn_y, side, scene.object_height())
+            for side in SIDES}
+
+
+def _strategy(shared: _Shared):
+    scenario, scene = shared.scenario, shared.scene
+    name = scenario.arbiter.strategy
+    entry = strategy_entry(name)
+    if entry.scripted:
+        workspace = scenario.workspace
+        spawn_centre = [np.mean(workspace.spawn_x), np.mean(workspace.spawn_y)]
+        return entry.strategy_class(search_points={
+            side: [*side_xy(spawn_centre, side), scene.object_height()]
+            for side in SIDES})
+    camera = scenario.camera
+    return ProblemStrategy(name=name, settings=ProblemSettings(
+        seed=scenario.random_seed, arm=shared.arm_model,
+        model=shared.observation_model,
+        search_points=shared.search_points,
+        spawn_regions=spawn_regions(scenario, scene),
+        fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
+        object_radius=OBJECT_RADIUS, container_views=container_views(scenario, shared.search_points),
+        n_observations=scenario.arbiter.n_imaginary_observations,
+        fixation_cycle_time=scenario.gaze.neck_time,
+        diffusion_std=scenario.perception.diffusion_std,
+        unseen_interval=scenario.perception.unseen_interval,
+        table_centre_y=scenario.table.centre_xy[1]))
+
+
+def fixation_time(scenario) -> float:
+    """The least time a decision holds the eyes on the current fixation:
+    the arbiter field its strategy's entry names (Sprague and Ballard's
+    fixed fixation duration for theirs), nothing for the others."""
+    field = strategy_entry(scenario.arbiter.strategy).fixation_time_field
+    return float(getattr(scenario.arbiter, field)) if field else 0.0
+
+
+def _add_arbiter(builder, shared: _Shared, beliefs, choosers):
+    scenario = shared.scenario
+    camera = scenario.camera
+    arbiter = builder.AddNamedSystem("gaze_arbiter", GazeArbiter(
+        strategy=_strategy(shared),
+        decision_time_mode=scenario.arbiter.decision_time,
+        fixed_decision_time=scenario.arbiter.fixed_decision_time,
+        paper_decision_time=scenario.arbiter.paper_decision_time,
+        shortest_decision_time=fixation_time(scenario),
+        spawn_cells=spawn_regions(scenario, shared.scene),
+        camera_fov_y_deg=camera.focal.y,
+        camera_aspect=camera.width / camera.height,
+        object_radius=OBJECT_RADIUS,
+        initial_objects=scenario.task.initial_objects,
+        spawn_period=scenario.task.spawn_period))
+    for side, chooser in choosers.items():
+        builder.Connect(beliefs, chooser.GetInputPort("beliefs"))
+        builder.Connect(chooser.GetOutputPort("outlook"),
+                        arbiter.GetInputPort(f"{side}_arm_outlook"))
+    builder.Connect(beliefs, arbiter.GetInputPort("beliefs"))
+    builder.ExportInput(arbiter.GetInputPort("gaze_state"), "gaze_state")
+    builder.ExportOutput(arbiter.GetOutputPort("fixation_command"),
+                         "fixation_command")
+    return arbiter
+
+
+def MakeAgent(scenario: Scenario) -> Agent:
+    """Builds the agent of ``scenario`` (see the module's docstring for its
+    ports)."""
+    builder = DiagramBuilder()
+    shared = _Shared(scenario, scene_layout(scenario))
+    choosers = _add_choosers(builder, shared)
+    beliefs = _add_beliefs(builder, shared)
+    arbiter = _add_arbiter(builder, shared, beliefs, choosers)
+    builder.ExportOutput(beliefs, "beliefs")
+    ExportLogRecords(builder, LOG_RECORDS)
+    diagram = builder.Build()
+    diagram.set_name("agent")
+    return Agent(diagram, choosers, arbiter)
