@@ -40,7 +40,7 @@ from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camer
 from gazedrake.perception.triangulator import Triangulator, plane_heights
 from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
-from gazedrake.scenario import RepositoryPath, Scenario
+from gazedrake.scenario import RepositoryPath, Scenario, observation_model_file
 from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
 from gazedrake.world.scene import SceneLayout, scene_layout
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
@@ -66,7 +66,7 @@ class _Shared:
     @functools.cached_property
     def observation_model(self) -> ObservationModel:
         return ObservationModel.load(RepositoryPath(
-            self.scenario.perception.observation_model_file()))
+            observation_model_file(self.scenario.perception)))
 
     @functools.cached_property
     def learnt_q(self):

@@ -35,8 +35,8 @@ COMMAND_LINES = ("scripts/diagnose_map.py", "scripts/learn_observation_model.py"
 
 FLOORS = (
     ("gazedrake",),
-    ("immutable", "task_model", "random_streams", "event_clock", "output_files"),
-    ("messages", "log_records", "command_line"),
+    ("immutable", "task_model", "random_streams", "event_clock", "output_files", "repository"),
+    ("messages", "log_records", "command_line", "scenario.schema"),
     ("arm_model",),
     ("robot", "world"),
     ("perception",),
@@ -52,8 +52,9 @@ FLOORS = (
 )
 """Bottom first. "gazedrake" is the package's own ``__init__`` (which
 holds nothing but its docstring, so every module may import it); a folder
-stands for every module in it; a script is named by its path. The
-README's "Floors" draws this table."""
+stands for every module in it but those named on their own ("folder.module",
+as the Scenario's schema, plain data on a low floor of its own); a script
+is named by its path. The README's "Floors" draws this table."""
 
 FLOOR_OF = {unit: level for level, units in enumerate(FLOORS) for unit in units}
 
@@ -76,6 +77,8 @@ def _package_unit(module: str) -> str:
     """The unit of a dotted gazedrake name (gazedrake.arm_model.qmdp.X ->
     decision, gazedrake.trial -> trial, gazedrake -> gazedrake)."""
     parts = module.split(".")
+    if ".".join(parts[1:3]) in FLOOR_OF:
+        return ".".join(parts[1:3])
     return parts[1] if len(parts) > 1 else "gazedrake"
 
 
@@ -223,6 +226,12 @@ INJECTED = [
     ("gazedrake/arm_model/outcomes.py", "from gazedrake.world.scene_models import CONTAINER_SIZE"),
     ("gazedrake/task_model.py", "from gazedrake.event_clock import EventClock"),
     ("gazedrake/messages.py", "from gazedrake import log_records"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.perception.detectors import detector_kind"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.scenario import validation"),
+    ("gazedrake/scenario/schema.py", "from . import learnt_files"),
+    ("gazedrake/scenario/schema.py", "from gazedrake import messages"),
+    ("gazedrake/station.py", "from gazedrake.agent import MakeAgent"),
+    ("gazedrake/agent.py", "from gazedrake.diagram import ConnectByName"),
     ("gazedrake/trial.py", "import subprocess\nsubprocess.run([sys.executable, 'scripts/simulate.py'])"),
     ("gazedrake/experiment/runner.py", "COMMAND = ['simulate.py', '--seed']"),
     ("gazedrake/experiment/runner.py", "SCRIPT = REPOSITORY / 'scripts' / 'make_models.py'"),
@@ -257,6 +266,8 @@ def test_the_floor_check_places_every_new_module():
 
 @pytest.mark.parametrize("relative, injected", [
     ("gazedrake/perception/beliefs.py", "from gazedrake.task_model import SIDES\nfrom . import triangulation"),
+    ("gazedrake/scenario/validation.py", "from gazedrake.scenario.schema import Scenario\nfrom . import schema"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.repository import REPOSITORY_ROOT"),
     ("gazedrake/benchmarks/study.py", "timed_script('simulate.py', '--duration', '1')"),
     ("scripts/benchmark.py", "importlib.import_module(f'gazedrake.benchmarks.{area}')"),
     ("gazedrake/experiment/specs.py", "from gazedrake import scenario\nimportlib.import_module(f'yaml.{x}')"),

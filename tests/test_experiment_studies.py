@@ -85,11 +85,11 @@ def test_map_grid_covers_every_cell_with_paired_seeds_and_per_cell_models():
     assert studies.fov_y_degrees(scenario.camera) == pytest.approx(30.0)
     assert scenario.perception.detector == "rendered"
     assert scenario.perception.observation_noise == 0.5
-    assert scenario.perception.observation_model_file() == \
+    assert scenario_module.observation_model_file(scenario.perception) == \
         "models/observation_model_rendered_fov30_noise0.5.npz"
     default = specs.build_scenario(next(
         s for s in built if s.level == specs.map_level(38.6, 1.0)))
-    assert default.perception.observation_model_file() == \
+    assert scenario_module.observation_model_file(default.perception) == \
         scenario_module.PerceptionConfig().projection_model_file
 
 

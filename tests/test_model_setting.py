@@ -16,6 +16,7 @@ from gazedrake.scenario import (
     RepositoryPath,
     ScenarioError,
     learnt_setting,
+    observation_model_file,
     observation_model_path,
 )
 
@@ -117,7 +118,7 @@ def test_every_map_cell_names_the_model_of_its_own_setting():
         for spec in grid.map(fovs, (0.5, 1.0, 2.0), detector):
             scenario = specs.build_scenario(spec, check_files=False)
             assert scenario.perception.detector == detector
-            assert scenario.perception.observation_model_file() == observation_model_path(learnt_setting(scenario))
+            assert observation_model_file(scenario.perception) == observation_model_path(learnt_setting(scenario))
 
 
 @pytest.mark.parametrize("sweep, levels", [("noise", (0.0, 0.5, 2.0)), ("field_of_view", (30.0, 50.0))])
@@ -126,4 +127,4 @@ def test_the_noise_and_fov_sweeps_name_the_model_of_each_level(sweep, levels):
     for base in ("", "perception: {detector: projection}"):
         for spec in getattr(grid, sweep)(levels):
             scenario = specs.build_scenario(spec, base, check_files=False)
-            assert scenario.perception.observation_model_file() == observation_model_path(learnt_setting(scenario))
+            assert observation_model_file(scenario.perception) == observation_model_path(learnt_setting(scenario))

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -28,12 +27,13 @@ from gazedrake.decision.gaze_strategies import GazeProblem, HorizonRewardStrateg
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.repository import RepositoryPath
 from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
 
 EYE = np.array([0.063, -0.034, 0.341])
 OBJECT_Z, CONTAINER_Z = 0.02, 0.015
 N_PARTICLES, N_OBSERVATIONS = 500, 20
-POLICY = Path(__file__).resolve().parents[2] / "models" / "arm_policy.npz"
+POLICY = RepositoryPath("models/arm_policy.npz")
 TRIAL_SUCCESS = SuccessModel(0.01, 0.003)
 SEARCH_POINTS = np.array([[0.45, 0.0, 0.0], [0.35, -0.2, 0.0], [0.35, 0.2, 0.0],
                           [0.55, -0.2, 0.0], [0.55, 0.2, 0.0]])

@@ -4,9 +4,8 @@ them (a fresh process)."""
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-REPOSITORY = Path(__file__).resolve().parents[2]
+from gazedrake.repository import REPOSITORY_ROOT as REPOSITORY
 
 
 def timed_script(script: str, *arguments: str) -> float:

@@ -280,7 +280,7 @@ def observation_model_path(detector: str, fov, noise) -> str | None:
     path = scenario_module.observation_model_path(
         model_setting(detector, fov, noise))
     default = scenario_module.PerceptionConfig(detector=detector)
-    return None if path == default.observation_model_file() else path
+    return None if path == scenario_module.observation_model_file(default) else path
 
 
 def matched_models(fov, noise) -> str:

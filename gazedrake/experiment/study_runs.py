@@ -15,7 +15,14 @@ from gazedrake.experiment.statistics import condition_stats
 from gazedrake.experiment.studies import fov_y_degrees
 from gazedrake.experiment.study_registry import Study, StudyRequest
 from gazedrake.output_files import write_whole
-from gazedrake.scenario import REPOSITORY_ROOT, LoadScenario, RepositoryPath, learn_model_command, learnt_setting
+from gazedrake.scenario import (
+    REPOSITORY_ROOT,
+    LoadScenario,
+    RepositoryPath,
+    learn_model_command,
+    learnt_setting,
+    observation_model_file,
+)
 
 
 @dc.dataclass(frozen=True)
@@ -59,7 +66,7 @@ def missing_models(specs, base_yaml) -> dict:
     for overrides in dict.fromkeys(spec.overrides for spec in specs):
         spec = next(s for s in specs if s.overrides == overrides)
         scenario = build_scenario(spec, base_yaml, check_files=False)
-        path = scenario.perception.observation_model_file()
+        path = observation_model_file(scenario.perception)
         if not RepositoryPath(path).exists():
             missing[path] = learnt_setting(scenario)
     return missing

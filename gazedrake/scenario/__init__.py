@@ -6,9 +6,11 @@ grasp sensitivity, Table II option times, iCub_SIM camera). A scenario file
 names only what it changes; ``LoadScenario`` fills in the rest and checks the
 values, so that a bad file gives one line that names the field.
 
-By concern: ``schema`` (the sections, their defaults and physical ranges,
-the learnt files' paths), ``validation`` (``ValidateScenario``: ranges,
-places on the table, memory, learnt files) and ``loading``
+By concern: ``schema`` (the sections, their defaults and physical ranges:
+plain data), ``learnt_files`` (the learnt files a scenario names and the
+command that learns one), ``validation`` (``ValidateScenario``: ranges,
+names against the registries, places on the table, memory, learnt files)
+and ``loading``
 (``LoadScenario`` through Drake's ``yaml_load_typed``, and
 ``ScenarioToYaml``). This package exports what the rest of the project
 uses, and the decision-time modes a scenario may give (the strategies it
@@ -17,6 +19,14 @@ may name are ``decision.strategies.strategy_names()``).
 
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.perception.observation_model import LearntSetting
+from gazedrake.repository import REPOSITORY_ROOT, RepositoryPath
+from gazedrake.scenario.learnt_files import (
+    learn_model_command,
+    learnt_setting,
+    observation_model_field,
+    observation_model_file,
+    observation_model_path,
+)
 from gazedrake.scenario.loading import MAX_SCENARIO_BYTES, LoadScenario, ScenarioToYaml
 from gazedrake.scenario.schema import (
     CAMERA_FOV_Y_DEG,
@@ -25,23 +35,18 @@ from gazedrake.scenario.schema import (
     MAX_TRIAL_SECONDS,
     PERCEPTION_MODES,
     POLICY_NAMES,
-    REPOSITORY_ROOT,
     ArbiterConfig,
     ArmConfig,
     GazeConfig,
     PerceptionConfig,
     PolicyConfig,
     ReplayConfig,
-    RepositoryPath,
     Scenario,
     ScenarioError,
     TableConfig,
     TaskConfig,
     WorkspaceConfig,
     field_range,
-    learn_model_command,
-    learnt_setting,
-    observation_model_path,
 )
 from gazedrake.scenario.validation import ValidateScenario, available_memory_mb, estimated_memory_mb
 
@@ -54,5 +59,6 @@ __all__ = [
     "RepositoryPath", "Scenario", "ScenarioError", "ScenarioToYaml",
     "TableConfig", "TaskConfig", "ValidateScenario", "WorkspaceConfig",
     "available_memory_mb", "estimated_memory_mb", "field_range",
-    "learn_model_command", "learnt_setting", "observation_model_path",
+    "learn_model_command", "learnt_setting", "observation_model_field",
+    "observation_model_file", "observation_model_path",
 ]

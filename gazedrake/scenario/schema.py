@@ -1,19 +1,21 @@
 """The schema of a ``Scenario``: its sections, every field's default (the
 paper's set-up) and physical range (``physical_range``, the reason in the
-field's docstring), and the paths of the learnt files a scenario names.
+field's docstring). Plain data on the bottom floor: it imports only
+Drake's config types and the task model's numbers. The names a field
+takes from a registry (detectors, strategies) are checked against it by
+``validation``; the learnt files a scenario names are found by
+``learnt_files``.
 
 World frame: x forward, y left, z up, origin at the iCub root (the iCub root
 frame turned by 180 degrees about z; see ``robot.icub_kinematics``).
 """
 
 import dataclasses as dc
-from pathlib import Path
 
 from pydrake.common.schema import Transform
 from pydrake.systems.sensors import CameraConfig
 
-from gazedrake.perception.detectors import detector_kind
-from gazedrake.perception.observation_model import LearntSetting
+from gazedrake.repository import REPOSITORY_ROOT
 from gazedrake.task_model import OPTION_MEAN_DURATIONS
 
 MAX_TRIAL_SECONDS = 86400.0
@@ -314,8 +316,8 @@ class PerceptionConfig:
     detector: str = "rendered"
     """How a fixation's image is read: the name of a registered detector
     (``perception.detectors``, where each says what it reads and which
-    field below names its observation model file). The default reads the
-    camera's rendered label image."""
+    field below names its observation model file; ``validation`` checks
+    the name). The default reads the camera's rendered label image."""
 
     model_file: str = "models/observation_model_v2.npz"
     """The observation model learnt with the rendered detector, relative
@@ -323,15 +325,6 @@ class PerceptionConfig:
 
     projection_model_file: str = "models/observation_model_projection_v2.npz"
     """The observation model learnt with the projection detector."""
-
-    def observation_model_field(self) -> str:
-        """The field that names the model file learnt with this scenario's
-        detector (its ``DetectorKind.model_field``)."""
-        return detector_kind(self.detector).model_field
-
-    def observation_model_file(self) -> str:
-        """The model file learnt with this scenario's detector."""
-        return getattr(self, self.observation_model_field())
 
 
 @dc.dataclass
@@ -369,7 +362,7 @@ and not at iCub_SIM's 50 degrees vertical, where a fixation near the table
 centre sees both arms' spawn regions whole and part of both containers
 (tests/test_setup_premises.py)."""
 
-_DEFAULT_IMAGE_SIZE = (320, 240)
+DEFAULT_IMAGE_SIZE = (320, 240)
 """The iCub right eye's image (width, height) in pixels."""
 
 
@@ -377,8 +370,8 @@ def _default_camera() -> CameraConfig:
     """The iCub (Gazebo model) right-eye camera: 320x240, 38.6 degrees
     vertical (``CAMERA_FOV_Y_DEG``)."""
     return CameraConfig(
-        name="right_eye", width=_DEFAULT_IMAGE_SIZE[0],
-        height=_DEFAULT_IMAGE_SIZE[1],
+        name="right_eye", width=DEFAULT_IMAGE_SIZE[0],
+        height=DEFAULT_IMAGE_SIZE[1],
         focal=CameraConfig.FovDegrees(y=CAMERA_FOV_Y_DEG),
         clipping_near=0.04, clipping_far=10.0,
         X_PB=Transform(base_frame="humanoid::right_eye_camera"),
@@ -435,55 +428,5 @@ def field_range(dotted_name: str) -> tuple:
     return {f.name: f for f in dc.fields(config)}[name].metadata["range"]
 
 
-def learnt_setting(scenario) -> LearntSetting:
-    """The sensor an observation model must have been learnt for to serve
-    ``scenario``: its detector, vertical field of view, resolution and
-    observation noise."""
-    camera = scenario.camera
-    return LearntSetting(scenario.perception.detector, float(camera.focal.y),
-                         int(camera.width), int(camera.height),
-                         float(scenario.perception.observation_noise))
-
-
-def observation_model_path(setting: LearntSetting) -> str:
-    """Where the model of ``setting`` lives, relative to the repository
-    root: the PerceptionConfig default for the default camera and noise,
-    ``models/observation_model_<detector>_noise<F>.npz`` for another noise
-    with the default camera, else
-    ``models/observation_model_<detector>_fov<DEG>[_<W>x<H>]_noise<F>.npz``
-    (the resolution only when it is not the default's)."""
-    default = LearntSetting(setting.detector, CAMERA_FOV_Y_DEG,
-                            *_DEFAULT_IMAGE_SIZE, 1.0)
-    if setting.matches(default):
-        perception = PerceptionConfig(detector=setting.detector)
-        return perception.observation_model_file()
-    noise = f"noise{setting.observation_noise:g}"
-    size = (setting.image_width, setting.image_height)
-    if setting.matches(dc.replace(default,
-                                  observation_noise=setting.observation_noise)):
-        return f"models/observation_model_{setting.detector}_{noise}.npz"
-    camera = f"fov{setting.fov_y_deg:g}" + (
-        "" if size == _DEFAULT_IMAGE_SIZE else f"_{size[0]}x{size[1]}")
-    return f"models/observation_model_{setting.detector}_{camera}_{noise}.npz"
-
-
-def learn_model_command(setting: LearntSetting, path: str,
-                        workers: int = 2) -> list[str]:
-    """The command that learns the model of ``setting`` into ``path``."""
-    command = ["scripts/learn_observation_model.py", "--detector",
-               setting.detector, "--field-of-view", repr(setting.fov_y_deg),
-               "--observation-noise", repr(setting.observation_noise)]
-    if (setting.image_width, setting.image_height) != _DEFAULT_IMAGE_SIZE:
-        command += ["--image-size", str(setting.image_width),
-                    str(setting.image_height)]
-    return command + ["--output", path, "--workers", str(workers)]
-
-
-REPOSITORY_ROOT = Path(__file__).resolve().parents[2]
-
 DEFAULT_SCENARIO_FILE = REPOSITORY_ROOT / "scenarios" / "paper.yaml"
-
-
-def RepositoryPath(relative: str) -> Path:
-    """A Scenario's file path (relative to the repository root)."""
-    return REPOSITORY_ROOT / relative
+"""The paper's set-up, the scripts' default scenario."""

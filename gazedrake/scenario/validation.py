@@ -19,16 +19,15 @@ from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.perception.detectors import detector_names
 from gazedrake.perception.observation_model import read_learnt_setting
-from gazedrake.scenario.schema import (
-    PERCEPTION_MODES,
-    POLICY_NAMES,
-    RepositoryPath,
-    Scenario,
-    ScenarioError,
+from gazedrake.repository import RepositoryPath
+from gazedrake.scenario.learnt_files import (
     learn_model_command,
     learnt_setting,
+    observation_model_field,
+    observation_model_file,
     observation_model_path,
 )
+from gazedrake.scenario.schema import PERCEPTION_MODES, POLICY_NAMES, Scenario, ScenarioError
 
 MAX_CAMERA_SIDE = 4096
 """The widest and tallest camera image accepted (pixels)."""
@@ -309,9 +308,9 @@ def _check_files(scenario):
     scripted = strategy_entry(strategy).scripted
     needs_model = perception.mode == "particle_filter" or not scripted
     needs_q = scenario.policy.name == "qmdp" or not scripted
-    model_field = f"perception.{perception.observation_model_field()}"
+    model_field = f"perception.{observation_model_field(perception)}"
     for name, relative, needed in (
-            (model_field, perception.observation_model_file(), needs_model),
+            (model_field, observation_model_file(perception), needs_model),
             ("policy.q_file", scenario.policy.q_file, needs_q)):
         if needed and not RepositoryPath(relative).is_file():
             raise ScenarioError(f"{name}: no file {RepositoryPath(relative)}")
@@ -322,7 +321,7 @@ def _check_files(scenario):
 def _check_model_setting(scenario, model_field):
     """Refuses an observation model learnt for another sensor, in one line
     naming both settings and the command that learns the right one."""
-    relative = scenario.perception.observation_model_file()
+    relative = observation_model_file(scenario.perception)
     stored = read_learnt_setting(RepositoryPath(relative))
     needed = learnt_setting(scenario)
     if stored is not None and stored.matches(needed):

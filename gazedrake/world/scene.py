@@ -22,10 +22,11 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
+from gazedrake.repository import REPOSITORY_ROOT
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, OBJECT_ENTITY_START, SIDES, side_xy
 from gazedrake.world.scene_models import OBJECT_RADIUS, TABLE_SIZE
 
-MODELS_DIR = Path(__file__).resolve().parent.parent.parent / "models"
+MODELS_DIR = REPOSITORY_ROOT / "models"
 PARKED_POSITION = np.array([-50.0, 0.0, -50.0])
 """Where unused object-pool slots wait: behind and below the robot."""
 
