@@ -31,14 +31,14 @@ from gazedrake.control.calibration_policy import GraspWhateverPolicy
 from gazedrake.control.option_chooser import ArmOptionChooser
 from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy, SideAssignment, ValueGoals
 from gazedrake.decision.arbiter import GazeArbiter
-from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy, strategy_entry
+from gazedrake.decision.strategies import ProblemStrategy, strategy_entry
 from gazedrake.log_records import LOG_RECORDS, ExportLogRecords
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.oracle import OracleBeliefs
 from gazedrake.perception.projection import box_seen_whole
 from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camera_config
 from gazedrake.perception.triangulator import Triangulator, plane_heights
-from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
+from gazedrake.perception.visual_memory_system import VisualMemorySystem
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.scenario import RepositoryPath, Scenario, observation_model_file
 from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells
@@ -170,12 +170,9 @@ def _add_beliefs(builder, shared: _Shared):
         min_visible_fraction=perception.min_visible_fraction))
     builder.ExportInput(triangulator.GetInputPort("detections"), "detections")
     memory = builder.AddNamedSystem("visual_memory", VisualMemorySystem(
-        settings=MemorySettings(
-            seed=scenario.random_seed, model=shared.observation_model,
-            n_particles=perception.n_particles,
-            diffusion_std=perception.diffusion_std,
-            unseen_interval=perception.unseen_interval,
-            kinds={e.entity_id: e.kind for e in scene.entities})))
+        perception=perception, seed=scenario.random_seed,
+        model=shared.observation_model,
+        kinds={e.entity_id: e.kind for e in scene.entities}))
     builder.Connect(triangulator.GetOutputPort("observations"),
                     memory.GetInputPort("observations"))
     for side in SIDES:
@@ -242,19 +239,11 @@ def _strategy(shared: _Shared):
         return entry.strategy_class(search_points={
             side: [*side_xy(spawn_centre, side), scene.object_height()]
             for side in SIDES})
-    camera = scenario.camera
-    return ProblemStrategy(name=name, settings=ProblemSettings(
-        seed=scenario.random_seed, arm=shared.arm_model,
-        model=shared.observation_model,
-        search_points=shared.search_points,
+    return ProblemStrategy(
+        scenario=scenario, arm=shared.arm_model,
+        model=shared.observation_model, search_points=shared.search_points,
         spawn_regions=spawn_regions(scenario, scene),
-        fov_y_deg=camera.focal.y, aspect=camera.width / camera.height,
-        object_radius=OBJECT_RADIUS, container_views=container_views(scenario, shared.search_points),
-        n_observations=scenario.arbiter.n_imaginary_observations,
-        fixation_cycle_time=scenario.gaze.neck_time,
-        diffusion_std=scenario.perception.diffusion_std,
-        unseen_interval=scenario.perception.unseen_interval,
-        table_centre_y=scenario.table.centre_xy[1]))
+        container_views=container_views(scenario, shared.search_points))
 
 
 def fixation_time(scenario) -> float:

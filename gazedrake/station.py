@@ -34,8 +34,7 @@ from pydrake.systems.primitives import Multiplexer
 from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 
-from gazedrake.control import option_execution as execution
-from gazedrake.control.arm_option_controller import ArmOptionController, ArmSettings
+from gazedrake.control.arm_option_controller import ArmOptionController
 from gazedrake.control.gaze_controller import GazeController
 from gazedrake.log_records import LOG_RECORDS, ExportLogRecords
 from gazedrake.perception.detector import DiagramSite, FixationReader
@@ -85,28 +84,6 @@ def task_rules(scenario: Scenario, scene: Scene) -> task.TaskRules:
                           if side in scenario.task.working_arms))
 
 
-def arm_settings(scenario: Scenario, scene: Scene) -> ArmSettings:
-    """What the arms' option controllers execute with."""
-    arms = scenario.arms
-    return ArmSettings(
-        seed=scenario.random_seed,
-        mean_durations=tuple(arms.option_mean_durations),
-        duration_spread=arms.duration_spread,
-        reach_error_std=arms.reach_error_std,
-        grasp_sensitivity=scenario.task.grasp_sensitivity,
-        retarget_distance=arms.retarget_distance,
-        geometry=execution.OptionGeometry(
-            table_height=scene.table_height, hover_offset_right=tuple(arms.hover_offset),
-            grasp_height=arms.grasp_height,
-            release_height=arms.release_height,
-            rest_xy_right=tuple(scenario.workspace.rest_xy),
-            release_offset_right=tuple(arms.release_offset)),
-        object_slots={e.entity_id: slot
-                      for slot, e in enumerate(scene.objects)},
-        container_xy={e.entity_id: scene.container_positions[e.side][:2]
-                      for e in scene.containers.values()})
-
-
 def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):
     """Arm, head and object positions, in the plant's order, into the
     SceneGraph; the multiplexer takes each source port's size, and together
@@ -131,12 +108,11 @@ def _add_pose_pipeline(builder, scene: Scene, arms, gaze, world):
 
 
 def _add_arms(builder, scenario: Scenario, scene: Scene, world) -> dict:
-    settings = arm_settings(scenario, scene)
     robot = MakeHumanoidPlant()
     arms = {}
     for side in SIDES:
         arm = builder.AddNamedSystem(f"{side}_arm", ArmOptionController(
-            side=side, settings=settings,
+            side=side, scenario=scenario, scene=scene,
             ik_solver=ArmInverseKinematics(plant=robot, side=side)))
         builder.Connect(world.GetOutputPort("state"),
                         arm.GetInputPort("world_state"))

@@ -29,6 +29,10 @@ def load_script(name: str):
     return module
 
 
+UNSEEN_DIFFUSION = {"diffusion_std": Scenario().perception.diffusion_std,
+                    "unseen_interval": Scenario().perception.unseen_interval}
+"""The Scenario's unseen-diffusion rule, as a ``VisualMemory`` takes it."""
+
 EYE = np.array([0.063, -0.034, 0.341])
 """The right eye at the head's rest posture (world frame)."""
 

@@ -4,16 +4,18 @@ spawn cells' staleness as production computes and uses it."""
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
+from pydrake.systems.sensors import CameraConfig
 
 from gazedrake.arm_model.qmdp import ArmModel, SuccessModel
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.gaze_strategies import GazeChoice
-from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy
+from gazedrake.decision.strategies import ProblemStrategy
 from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import ArmOutlook, GazeState
 from gazedrake.perception.beliefs import BeliefSet
 from gazedrake.robot import gaze_geometry
+from gazedrake.scenario import Scenario
 from gazedrake.task_model import SIDES, ArmPosition, ArmState, HandStatus, TableStatus
 
 LOOK = np.array([0.30, -0.15, 0.02])
@@ -83,11 +85,12 @@ def test_the_gaze_problem_reads_the_staleness_as_objects(q, model):
     view for part of it (the far point's view holds one of the two right
     cells)."""
     inputs = _decide_once(130.0, 1)
-    strategy = ProblemStrategy(name="reward", settings=ProblemSettings(
-        seed=0, arm=ArmModel(q=q, discount=0.9, success=SuccessModel(0.01)), model=model, search_points=SEARCH_POINTS,
-        spawn_regions=SPAWN_CELLS, container_views={},
-        fov_y_deg=50.0, aspect=320 / 240, object_radius=0.02,
-        n_observations=5, fixation_cycle_time=0.75))
+    scenario = Scenario()
+    scenario.camera.focal = CameraConfig.FovDegrees(y=50.0)
+    scenario.arbiter.n_imaginary_observations = 5
+    strategy = ProblemStrategy(
+        scenario=scenario, arm=ArmModel(q=q, discount=0.9, success=SuccessModel(0.01)), model=model,
+        search_points=SEARCH_POINTS, spawn_regions=SPAWN_CELLS, container_views={})
     problem = strategy.problem(inputs)
     p_new = problem.p_new()
     np.testing.assert_allclose(p_new["right"], [0.0, 1.0 - 2.0**-2.5])

@@ -13,7 +13,6 @@ from gazedrake.immutable import frozen_array
 from gazedrake.messages import WorldState
 from gazedrake.perception.beliefs import BeliefSet, exact_belief
 from gazedrake.robot.arm_ik import ArmInverseKinematics
-from gazedrake.station import arm_settings
 from gazedrake.task_model import ArmPosition, HandStatus, ObjectStatus, Option
 from gazedrake.world.scene import AddScene, MakeHumanoidPlant
 
@@ -63,12 +62,11 @@ def _harness(policy):
     beliefs."""
     scenario = deterministic_scenario()
     scene = AddScene(DiagramBuilder(), scenario)
-    settings = arm_settings(scenario, scene)
     arm = ArmOptionController(
-        side="right", settings=settings,
+        side="right", scenario=scenario, scene=scene,
         ik_solver=ArmInverseKinematics(plant=MakeHumanoidPlant(), side="right"))
     chooser = ArmOptionChooser(side="right", policy=policy,
-                               mean_durations=settings.mean_durations)
+                               mean_durations=scenario.arms.option_mean_durations)
     logged = LoggedSystem(arm, partners=[chooser], connections=[
         (arm.GetOutputPort(name), chooser.GetInputPort(name))
         for name in ("controller_state", "palm_position")] + [

@@ -63,6 +63,12 @@ def _cell_staleness(staleness):
             else np.asarray(staleness[side], dtype=float) for side, cells in REGIONS.items()}
 
 
+PROBLEM_SETTING = dict(fov_y_deg=50.0, aspect=320 / 240, n_observations=20, fixation_cycle_time=0.75,
+                       diffusion_std=0.01, unseen_interval=3.0)
+"""The camera, imagination and memory the cases below were worked out for (a wider view than the
+default camera's: more of each region in one look)."""
+
+
 def _problem(q, model, arms, beliefs, staleness=None, search=SEARCH, seed=0, container_views=None, **kwargs):
     """A decision at EYE; ``staleness`` maps a side to the objects unseen in each of its cells
     (a number: in every cell). From EYE the table-centre point sees 12 of the 16 right cells
@@ -72,7 +78,8 @@ def _problem(q, model, arms, beliefs, staleness=None, search=SEARCH, seed=0, con
     views.update({side: np.isin(np.arange(len(search)), held) for side, held in (container_views or {}).items()})
     return GazeProblem(time=10.0, arms=tuple(arms), beliefs=tuple(beliefs), search_points=search,
                        spawn_staleness=_cell_staleness(staleness), spawn_regions=REGIONS, container_views=views,
-                       eye_position=EYE, q=q, model=model, rng=np.random.default_rng(seed), **kwargs)
+                       eye_position=EYE, q=q, model=model, rng=np.random.default_rng(seed),
+                       **{**PROBLEM_SETTING, **kwargs})
 
 
 def _two_graspers(q, model, right_spread, left_spread, **kwargs):

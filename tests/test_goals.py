@@ -166,7 +166,8 @@ def _sb_problem(beliefs, arms):
                        spawn_staleness={side: np.zeros(16) for side in regions}, spawn_regions=regions,
                        container_views={"right": np.zeros(1, bool), "left": np.zeros(1, bool)},
                        eye_position=np.array([0.06, -0.03, 0.34]), q=Q, model=None,
-                       rng=np.random.default_rng(0), success=SUCCESS)
+                       rng=np.random.default_rng(0), success=SUCCESS, fov_y_deg=50.0, aspect=320 / 240,
+                       n_observations=20, fixation_cycle_time=0.75, diffusion_std=0.01, unseen_interval=3.0)
 
 
 def test_sprague_ballard_looks_at_the_module_of_largest_loss():
@@ -293,22 +294,23 @@ def test_the_goals_summary_tests_value_against_nearest_goals(tmp_path):
 
 def test_a_resting_arm_and_its_spawn_region_are_left_out_of_the_gaze_problem():
     from gazedrake.decision.arbiter import DecisionInputs
-    from gazedrake.decision.strategies import ProblemSettings, ProblemStrategy
+    from gazedrake.decision.strategies import ProblemStrategy
     from gazedrake.messages import GazeState
+    from gazedrake.scenario import Scenario
     regions = {"right": np.zeros((16, 3)), "left": np.ones((16, 3))}
     views = {"right": np.zeros(1, bool), "left": np.zeros(1, bool)}
-    settings = ProblemSettings(seed=0, arm=ArmModel(q=Q, discount=GAMMA, success=SUCCESS), model=None,
-                               search_points=np.zeros((1, 3)), spawn_regions=regions, fov_y_deg=38.6,
-                               aspect=4 / 3, object_radius=0.02, container_views=views, n_observations=20,
-                               fixation_cycle_time=0.75)
+    scenario = Scenario()
+    scenario.arbiter.strategy = "sprague_ballard"
+    setting = dict(scenario=scenario, arm=ArmModel(q=Q, discount=GAMMA, success=SUCCESS), model=None,
+                   search_points=np.zeros((1, 3)), spawn_regions=regions, container_views=views)
     arms = {"right": ArmOutlook("right"), "left": ArmOutlook("left", working=False)}
     inputs = DecisionInputs(time=1.0, decision_count=0, beliefs=BeliefSet(), arms=arms, gaze=GazeState(),
                             eye_position=np.zeros(3),
                             spawn_unseen={"right": np.zeros(16), "left": np.full(16, 5.0)})
-    problem = ProblemStrategy(name="sprague_ballard", settings=settings).problem(inputs)
+    problem = ProblemStrategy(**setting).problem(inputs)
     assert [a.side for a in problem.arms] == ["right"]
     assert set(problem.spawn_regions) == {"right"} and set(problem.spawn_staleness) == {"right"}
-    both = ProblemStrategy(name="sprague_ballard", settings=settings).problem(
+    both = ProblemStrategy(**setting).problem(
         dataclasses.replace(inputs, arms={**arms, "left": ArmOutlook("left")}))
     assert [a.side for a in both.arms] == ["right", "left"] and set(both.spawn_regions) == {"right", "left"}
 

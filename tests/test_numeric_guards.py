@@ -4,6 +4,7 @@ answer (cell 0, infinite particles, particle 0, a clock moved to NaN)."""
 
 import numpy as np
 import pytest
+from conftest import UNSEEN_DIFFUSION
 
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import VisualMemory, birth, systematic_resample
@@ -56,7 +57,7 @@ def test_resampling_refuses_zero_nan_or_negative_weights(weights):
 
 @pytest.mark.parametrize("time", [np.nan, np.inf])
 def test_advance_to_nan_raises_and_keeps_the_clock(model, time):
-    memory = VisualMemory(model, 50, rng=np.random.default_rng(0))
+    memory = VisualMemory(model, 50, rng=np.random.default_rng(0), **UNSEEN_DIFFUSION)
     memory.advance_to(1.0)
     with pytest.raises(ValueError, match="finite"):
         memory.advance_to(time)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import UNSEEN_DIFFUSION
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -48,7 +49,7 @@ def _detection(model, rng, truth3=TRUTH3, fixation=TRUTH3, entity_id=1):
 
 def _pinned_memory(model, n_particles=4000, seed=0):
     """Memory holding one object with zero spread at TRUTH, last seen at t = 10 s."""
-    memory = VisualMemory(model, n_particles, rng=np.random.default_rng(seed))
+    memory = VisualMemory(model, n_particles, rng=np.random.default_rng(seed), **UNSEEN_DIFFUSION)
     memory.observe(9.0, TRUTH3, [_detection(model, np.random.default_rng(1))])
     memory.hold(1, TRUTH, 9.5)
     memory.release(1, TRUTH, 10.0)
@@ -81,7 +82,7 @@ def test_birth_and_update_undo_a_biased_model():
 
 def test_repeated_foveal_observations_shrink_the_belief(model):
     rng = np.random.default_rng(2)
-    memory = VisualMemory(model, 500, rng=rng)
+    memory = VisualMemory(model, 500, rng=rng, **UNSEEN_DIFFUSION)
     memory.observe(0.0, TRUTH3, [_detection(model, rng)])
     at_birth = _spread(memory[1])
     for k in range(1, 15):
@@ -266,7 +267,7 @@ def test_seeing_an_entity_restarts_its_unseen_clock(model):
 
 def test_held_object_follows_the_palm_and_does_not_diffuse(model):
     rng = np.random.default_rng(10)
-    memory = VisualMemory(model, 300, rng=rng)
+    memory = VisualMemory(model, 300, rng=rng, **UNSEEN_DIFFUSION)
     memory.observe(0.0, TRUTH3, [_detection(model, rng)])
     palm = np.array([0.30, 0.20])
     memory.hold(1, palm, 1.0)
@@ -288,7 +289,7 @@ def test_held_object_follows_the_palm_and_does_not_diffuse(model):
 
 def test_only_known_objects_can_be_held(model):
     rng = np.random.default_rng(11)
-    memory = VisualMemory(model, 100, rng=rng)
+    memory = VisualMemory(model, 100, rng=rng, **UNSEEN_DIFFUSION)
     memory.observe(0.0, TRUTH3, [(5, "container", TRUTH, TABLE_Z)])
     with pytest.raises(ValueError, match="container"):
         memory.hold(5, TRUTH, 1.0)
@@ -298,7 +299,7 @@ def test_only_known_objects_can_be_held(model):
 
 def test_observe_births_and_updates_several_entities(model):
     rng = np.random.default_rng(12)
-    memory = VisualMemory(model, 200, rng=rng)
+    memory = VisualMemory(model, 200, rng=rng, **UNSEEN_DIFFUSION)
     other3 = np.array([0.40, -0.10, TABLE_Z])
     memory.observe(0.0, TRUTH3, [_detection(model, rng, entity_id=3), _detection(model, rng, other3, entity_id=1)])
     assert [b.entity_id for b in memory.beliefs()] == [1, 3]
@@ -312,7 +313,7 @@ def test_observe_births_and_updates_several_entities(model):
 
 def test_remove_and_empty_memory(model):
     rng = np.random.default_rng(13)
-    memory = VisualMemory(model, 100, rng=rng)
+    memory = VisualMemory(model, 100, rng=rng, **UNSEEN_DIFFUSION)
     assert len(memory) == 0 and memory.beliefs() == []
     memory.advance_to(5.0)
     memory.observe(6.0, TRUTH3, [])
@@ -326,7 +327,7 @@ def test_remove_and_empty_memory(model):
 
 
 def test_memory_rejects_bad_input(model):
-    memory = VisualMemory(model, 100, rng=np.random.default_rng(14))
+    memory = VisualMemory(model, 100, rng=np.random.default_rng(14), **UNSEEN_DIFFUSION)
     memory.advance_to(5.0)
     with pytest.raises(ValueError, match="forward"):
         memory.advance_to(4.0)
@@ -341,7 +342,7 @@ def test_memory_rejects_bad_input(model):
 def test_memory_is_reproducible_from_its_generator(model):
     def run(seed):
         rng = np.random.default_rng(seed)
-        memory = VisualMemory(model, 100, rng=rng)
+        memory = VisualMemory(model, 100, rng=rng, **UNSEEN_DIFFUSION)
         for k in range(5):
             memory.observe(2.0 * k, TRUTH3, [(1, "object", TRUTH + 0.001 * k, TABLE_Z)])
         memory.advance_to(20.0)
@@ -367,7 +368,7 @@ step = st.tuples(
 @given(st.lists(step, min_size=1, max_size=12))
 def test_weights_stay_finite_and_normalised(steps):
     model = ObservationModel.synthetic(EYE)
-    memory = VisualMemory(model, 200, rng=np.random.default_rng(0))
+    memory = VisualMemory(model, 200, rng=np.random.default_rng(0), **UNSEEN_DIFFUSION)
     time = 0.0
     for (dx, dy), (fx, fy), dt in steps:
         time += dt

@@ -10,7 +10,8 @@ from gazedrake.immutable import frozen_array
 from gazedrake.messages import ArmStatus
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.triangulator import EntityEstimate, ObservationSet
-from gazedrake.perception.visual_memory_system import MemorySettings, VisualMemorySystem
+from gazedrake.perception.visual_memory_system import VisualMemorySystem
+from gazedrake.scenario import PerceptionConfig
 from gazedrake.task_model import ArmPosition, HandStatus
 
 EYE = np.array([0.063, -0.034, 0.341])
@@ -32,10 +33,10 @@ def _observations(fixation_id, time, xy, entity=OBJECT):
 
 class MemoryHarness:
     def __init__(self):
-        self.memory = VisualMemorySystem(settings=MemorySettings(
-            seed=0, model=ObservationModel.synthetic(EYE), n_particles=300,
-            diffusion_std=0.01, unseen_interval=3.0,
-            kinds={OBJECT: "object", CONTAINER: "container"}))
+        perception = PerceptionConfig(n_particles=300, diffusion_std=0.01, unseen_interval=3.0)
+        self.memory = VisualMemorySystem(
+            perception=perception, seed=0, model=ObservationModel.synthetic(EYE),
+            kinds={OBJECT: "object", CONTAINER: "container"})
         self.context = self.memory.CreateDefaultContext()
         self.set_arm("right", FakeArm(), [0.2, -0.1, 0.1])
         self.set_arm("left", FakeArm(), [0.2, 0.1, 0.1])

@@ -33,6 +33,10 @@ from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
 EYE = np.array([0.063, -0.034, 0.341])
 OBJECT_Z, CONTAINER_Z = 0.02, 0.015
 N_PARTICLES, N_OBSERVATIONS = 500, 20
+PROBLEM_SETTING = dict(fov_y_deg=50.0, aspect=320 / 240, fixation_cycle_time=0.75, diffusion_std=0.01,
+                       unseen_interval=3.0)
+"""The camera, gaze and memory of the problem the recorded figures were measured on (its view is
+wider than the default camera's 38.6 degrees), kept so that they stay comparable."""
 POLICY = RepositoryPath("models/arm_policy.npz")
 TRIAL_SUCCESS = SuccessModel(0.01, 0.003)
 SEARCH_POINTS = np.array([[0.45, 0.0, 0.0], [0.35, -0.2, 0.0], [0.35, 0.2, 0.0],
@@ -63,7 +67,7 @@ def scene(n_entities: int, rng: np.random.Generator, q: np.ndarray, model: Obser
         spawn_staleness={side: np.full(len(cells), 5.0) for side, cells in regions.items()}, spawn_regions=regions,
         container_views={side: np.zeros(len(SEARCH_POINTS), bool) for side in regions},
         eye_position=EYE,
-        q=q, model=model, rng=rng, n_observations=N_OBSERVATIONS,
+        q=q, model=model, rng=rng, n_observations=N_OBSERVATIONS, **PROBLEM_SETTING,
     )
 
 

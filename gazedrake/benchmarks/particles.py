@@ -16,7 +16,11 @@ import numpy as np
 from gazedrake.arm_model.qmdp import particle_mass_within
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import VisualMemory, birth, update
-from gazedrake.scenario import RepositoryPath, Scenario
+from gazedrake.scenario import PerceptionConfig, RepositoryPath, Scenario
+
+UNSEEN_DIFFUSION = {"diffusion_std": PerceptionConfig().diffusion_std,
+                    "unseen_interval": PerceptionConfig().unseen_interval}
+"""The Scenario's unseen-diffusion rule."""
 
 COUNTS = (50, 100, 200, 500, 1000, 2000)
 REFERENCE_COUNT = 5000
@@ -52,7 +56,7 @@ def _mass(belief, sensitivity):
 
 def _update_time(model, n, repeats=50):
     rng = np.random.default_rng(0)
-    memory = VisualMemory(model, n, rng=rng)
+    memory = VisualMemory(model, n, rng=rng, **UNSEEN_DIFFUSION)
     fixation = np.array([0.25, 0.0, HEIGHT])
     detections = [(i, "object", np.array([0.2 + 0.01 * i, 0.1 - 0.02 * i]),
                    HEIGHT) for i in range(10)]

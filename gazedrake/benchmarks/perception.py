@@ -20,6 +20,11 @@ import numpy as np
 
 from gazedrake.perception.observation_model import ObservationModel
 from gazedrake.perception.particle_filter import VisualMemory
+from gazedrake.scenario import PerceptionConfig
+
+UNSEEN_DIFFUSION = {"diffusion_std": PerceptionConfig().diffusion_std,
+                    "unseen_interval": PerceptionConfig().unseen_interval}
+"""The Scenario's unseen-diffusion rule."""
 
 EYE = np.array([0.06, -0.034, 0.34])
 TABLE_Z = -0.063
@@ -44,7 +49,7 @@ def _scene(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
 
 def _observe_seconds(model: ObservationModel, rng: np.random.Generator, repeats: int) -> float:
     truths, fixation = _scene(rng)
-    memory = VisualMemory(model, N_PARTICLES, rng=rng)
+    memory = VisualMemory(model, N_PARTICLES, rng=rng, **UNSEEN_DIFFUSION)
 
     def detections():
         estimates = model.sample(fixation, truths, rng)

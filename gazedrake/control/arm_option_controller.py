@@ -112,22 +112,15 @@ class ArmControllerState(Immutable):
                         max(self.t_end - self.t_start, 1e-9))
 
 
-@dc.dataclass(frozen=True)
-class ArmSettings:
-    """The Scenario's numbers that one arm controller needs."""
-
-    seed: int
-    mean_durations: tuple
-    duration_spread: float
-    reach_error_std: float
-    grasp_sensitivity: float
-    retarget_distance: float
-    geometry: execution.OptionGeometry
-    object_slots: dict
-    """Object entity id -> the World's pool slot (to read the truth)."""
-
-    container_xy: dict
-    """Container entity id -> its true centre (x, y)."""
+def option_geometry(scenario, table_height: float) -> execution.OptionGeometry:
+    """Where the options of ``scenario`` leave the right palm (the left's
+    mirrored), on a table top at ``table_height``."""
+    arms = scenario.arms
+    return execution.OptionGeometry(
+        table_height=table_height, hover_offset_right=tuple(arms.hover_offset),
+        grasp_height=arms.grasp_height, release_height=arms.release_height,
+        rest_xy_right=tuple(scenario.workspace.rest_xy),
+        release_offset_right=tuple(arms.release_offset))
 
 
 def palm_position(side, q_arm) -> np.ndarray:
@@ -167,11 +160,25 @@ class ArmOptionController(LeafSystem):
     option under way.
     """
 
-    def __init__(self, *, side, settings: ArmSettings, ik_solver):
+    def __init__(self, *, side, scenario, scene, ik_solver):
+        """``scenario`` gives the options' durations, reach error,
+        re-target distance and geometry (its ``arms`` section), the grasp
+        sensitivity and the seed; ``scene`` (a ``SceneLayout``) where the
+        containers are and which pool slot holds each object, to read the
+        truth; ``ik_solver`` an ``ArmInverseKinematics`` of this arm."""
         super().__init__()
         self._side = side
         self._arm = SIDES.index(side)
-        self._settings = settings
+        self._config = scenario.arms
+        self._seed = scenario.random_seed
+        self._sensitivity = scenario.task.grasp_sensitivity
+        self._geometry = option_geometry(scenario, scene.table_height)
+        self._object_slots = {e.entity_id: slot
+                              for slot, e in enumerate(scene.objects)}
+        """Object entity id -> the World's pool slot (to read the truth)."""
+        self._container_xy = {e.entity_id: scene.container_positions[e.side][:2]
+                              for e in scene.containers.values()}
+        """Container entity id -> its true centre (x, y)."""
         self._ik = ik_solver
         self._last_palm_at_goal = (None, None)
         self._command = self.DeclareAbstractInputPort(
@@ -264,13 +271,13 @@ class ArmOptionController(LeafSystem):
         option, target_id = Option(command.option), command.target_id
         q_now = current.q_at(time)
         palm_now = self.palm_position(q_now)
-        s = self._settings
-        rng = stream_rng(s.seed, f"{self._side}_arm", current.option_count)
+        arms = self._config
+        rng = stream_rng(self._seed, f"{self._side}_arm", current.option_count)
         duration = execution.draw_duration(
-            s.mean_durations[option], s.duration_spread, rng)
+            arms.option_mean_durations[option], arms.duration_spread, rng)
         moves = option != Option.RELEASE_OBJECT
         error = execution.draw_reach_error(
-            s.reach_error_std if moves else 0.0, rng)
+            arms.reach_error_std if moves else 0.0, rng)
         goal = self._goal(option, command.target_position, palm_now)
         solution = self._ik.solve(goal + error, q_now) if moves else None
         q_goal = solution.q_arm if moves else q_now
@@ -291,7 +298,7 @@ class ArmOptionController(LeafSystem):
         ``position``; ``palm_now`` is used only by the untargeted
         releaseObject (None will do for the ``TARGETED_OPTIONS``)."""
         return execution.palm_goal(option, position, palm_now, self._side,
-                                   self._settings.geometry)
+                                   self._geometry)
 
     def _retarget(self, current, context, time, log):
         """Re-plans the rest of a targeted move whose target's estimate has
@@ -303,7 +310,7 @@ class ArmOptionController(LeafSystem):
             return current
         goal = self._goal(current.option, command.target_position, None)
         if np.linalg.norm(goal - current.goal) <= \
-                self._settings.retarget_distance:
+                self._config.retarget_distance:
             return dc.replace(current,
                               beliefs_version=command.estimate_version)
         q_now = current.q_at(time)
@@ -330,20 +337,19 @@ class ArmOptionController(LeafSystem):
     def _on_target(self, current, context) -> bool:
         """Whether the palm, where the move left it, is on the move's true
         target (``option_execution.reach_outcome``)."""
-        s = self._settings
         option, target = Option(current.option), current.target_id
         truth = None
         if option == Option.MOVE_TO_OBJECT:
             world = self._world.Eval(context)
-            slot = s.object_slots.get(target, -1)
+            slot = self._object_slots.get(target, -1)
             if slot >= 0 and world.status[slot] == ObjectStatus.ON_TABLE:
                 truth = world.positions[slot][:2]
         elif option == Option.MOVE_TO_CONTAINER:
-            truth = s.container_xy.get(target)
+            truth = self._container_xy.get(target)
         palm = self._palm_at_goal(current)
         return execution.reach_outcome(option, palm, current.goal, truth,
-                                       self._side, s.grasp_sensitivity,
-                                       s.geometry)
+                                       self._side, self._sensitivity,
+                                       self._geometry)
 
     def _entity_in_hand(self, world) -> int:
         """The entity the World's magnet put in this hand (-1: none). The
@@ -355,7 +361,7 @@ class ArmOptionController(LeafSystem):
         if slot < 0:
             return -1
         return next(entity for entity, entity_slot in
-                    self._settings.object_slots.items() if entity_slot == slot)
+                    self._object_slots.items() if entity_slot == slot)
 
     def _end_hand_option(self, current, world, time, log):
         if current.option == Option.GRASP_OBJECT:

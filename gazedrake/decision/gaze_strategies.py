@@ -110,20 +110,20 @@ class GazeProblem:
     q: np.ndarray
     model: ObservationModel
     rng: np.random.Generator
-    fov_y_deg: float = 50.0
-    aspect: float = 320 / 240
+    fov_y_deg: float
+    aspect: float
     object_radius: float = 0.0
     """Radius (m) of the objects, for which spawn cells a view sees (``cells_in_view``)."""
     success: gv.SuccessModel = gv.SuccessModel(0.01)
     """When the arms' grasps and releases succeed (``qmdp.SuccessModel``):
     the right arm's; ``success.for_side`` gives each arm's."""
-    n_observations: int = 20
+    n_observations: int = dataclasses.field(kw_only=True)
     new_entity_rate: float = gv.NEW_OBJECT_RATE
-    fixation_cycle_time: float = 0.75
+    fixation_cycle_time: float = dataclasses.field(kw_only=True)
     discount: float = 0.9
     decision_count: int = 0
-    diffusion_std: float = 0.01
-    unseen_interval: float = 3.0
+    diffusion_std: float = dataclasses.field(kw_only=True)
+    unseen_interval: float = dataclasses.field(kw_only=True)
     last_visited: int = -1
     table_centre_y: float = 0.0
     """y of the table's centre line (m): an object whose belief mean lies on

@@ -19,6 +19,7 @@ is its class, its test, one entry here and the README.
 
 import contextlib
 import dataclasses as dc
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -28,6 +29,7 @@ from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.gaze_strategies import GazeChoice, GazeProblem
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import SIDES
+from gazedrake.world.scene_models import OBJECT_RADIUS
 
 
 class ArmTargetsStrategy:
@@ -60,7 +62,7 @@ class StrategyEntry:
     """What a Scenario's ``arbiter.strategy`` names."""
 
     strategy_class: type
-    """A ``gaze_strategies`` strategy, built with no arguments; or, when
+    """A ``gaze_strategies`` strategy, built with ``parameters``; or, when
     ``scripted``, one that reads the arbiter's inputs directly, built with
     ``search_points`` (side -> point)."""
 
@@ -82,6 +84,15 @@ class StrategyEntry:
     fixation_time_field: str = ""
     """The ``arbiter`` field of the least time a look of this strategy holds
     the eyes ("": none)."""
+
+    parameters: Mapping[str, object] = dc.field(default_factory=dict)
+    """The keyword arguments ``strategy_class`` is built with: a strategy's
+    knobs, set here, so that one with a knob is its class, this entry and
+    its test."""
+
+    def build(self):
+        """A new strategy of this entry (a ``GazeProblem`` solver)."""
+        return self.strategy_class(**self.parameters)
 
     @property
     def deliberates(self) -> bool:
@@ -169,40 +180,31 @@ for _entry in (
 del _entry
 
 
-@dc.dataclass(frozen=True)
-class ProblemSettings:
-    """The Scenario's numbers a ``GazeProblem`` needs."""
-
-    seed: int
-    arm: ArmModel
-    """The arms' task model (Q-values, discount, success model)."""
-    model: object
-    search_points: np.ndarray
-    spawn_regions: dict
-    fov_y_deg: float
-    aspect: float
-    object_radius: float
-    """Radius (m) of the objects: which spawn cells a view sees whole."""
-    container_views: dict
-    """Side -> (S,): whether each search point's view holds the usual
-    place of that side's container whole (``agent.container_views``)."""
-    n_observations: int
-    fixation_cycle_time: float
-    diffusion_std: float = 0.01
-    unseen_interval: float = 3.0
-    """The memory's unseen-diffusion rule (``perception``)."""
-    table_centre_y: float = 0.0
-    """y of the table's centre line (m), which parts the arms' goals."""
-
-
 class ProblemStrategy:
-    """A ``gaze_strategies`` strategy behind the arbiter's interface; an
-    arm at rest (``ArmOutlook.working`` false) is left out of its problem,
-    and so is its side's spawn region, where no object appears."""
+    """A ``gaze_strategies`` strategy behind the arbiter's interface: the
+    one ``scenario.arbiter.strategy`` names, posed the problem the
+    Scenario's sections set (the camera's view, the imagined observations,
+    the gaze's cycle, the memory's diffusion, the table's centre line, the
+    seed). An arm at rest (``ArmOutlook.working`` false) is left out of
+    its problem, and so is its side's spawn region, where no object
+    appears.
 
-    def __init__(self, *, name, settings: ProblemSettings):
-        self._strategy = strategy_entry(name).strategy_class()
-        self._settings = settings
+    ``arm`` is the arms' task model (Q-values, discount, success model),
+    ``model`` the observation model; ``search_points`` (S, 3) the fixed
+    candidate fixations, ``spawn_regions`` side -> its cells' centres,
+    ``container_views`` side -> (S,) whether each search point's view
+    holds the usual place of that side's container whole
+    (``agent.container_views``)."""
+
+    def __init__(self, *, scenario, arm: ArmModel, model, search_points,
+                 spawn_regions, container_views):
+        self._strategy = strategy_entry(scenario.arbiter.strategy).build()
+        self._scenario = scenario
+        self._arm = arm
+        self._model = model
+        self._search_points = search_points
+        self._spawn_regions = spawn_regions
+        self._container_views = container_views
 
     @property
     def deliberates(self) -> bool:
@@ -211,26 +213,28 @@ class ProblemStrategy:
         return self._strategy.deliberates
 
     def problem(self, inputs: DecisionInputs) -> GazeProblem:
-        s = self._settings
+        s, arm = self._scenario, self._arm
         beliefs = inputs.beliefs
-        arms = tuple(arm for arm in inputs.arms.values() if arm.working)
-        sides = {arm.side for arm in arms}
+        arms = tuple(a for a in inputs.arms.values() if a.working)
+        sides = {a.side for a in arms}
         return GazeProblem(
             time=inputs.time,
             arms=arms,
             beliefs=tuple(b for b in beliefs.entities if not b.held),
-            search_points=s.search_points,
+            search_points=self._search_points,
             spawn_staleness={side: v for side, v in inputs.spawn_unseen.items() if side in sides},
-            spawn_regions={side: r for side, r in s.spawn_regions.items() if side in sides},
-            container_views=s.container_views, eye_position=inputs.eye_position,
-            q=s.arm.q, model=s.model,
-            rng=stream_rng(s.seed, "arbiter", inputs.decision_count),
-            fov_y_deg=s.fov_y_deg, aspect=s.aspect, object_radius=s.object_radius,
-            success=s.arm.success, n_observations=s.n_observations,
-            fixation_cycle_time=s.fixation_cycle_time, discount=s.arm.discount,
+            spawn_regions={side: r for side, r in self._spawn_regions.items() if side in sides},
+            container_views=self._container_views, eye_position=inputs.eye_position,
+            q=arm.q, model=self._model,
+            rng=stream_rng(s.random_seed, "arbiter", inputs.decision_count),
+            fov_y_deg=s.camera.focal.y, aspect=s.camera.width / s.camera.height,
+            object_radius=OBJECT_RADIUS,
+            success=arm.success, n_observations=s.arbiter.n_imaginary_observations,
+            fixation_cycle_time=s.gaze.neck_time, discount=arm.discount,
             decision_count=inputs.decision_count,
-            diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval,
-            last_visited=inputs.last_visited, table_centre_y=s.table_centre_y)
+            diffusion_std=s.perception.diffusion_std,
+            unseen_interval=s.perception.unseen_interval,
+            last_visited=inputs.last_visited, table_centre_y=s.table.centre_xy[1])
 
     def decide(self, inputs: DecisionInputs) -> GazeChoice:
         return self._strategy.decide(self.problem(inputs))

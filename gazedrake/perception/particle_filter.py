@@ -346,8 +346,8 @@ class VisualMemory:
         n_particles: int = 500,
         *,
         rng: np.random.Generator,
-        diffusion_std: float = 0.01,
-        unseen_interval: float = 3.0,
+        diffusion_std: float,
+        unseen_interval: float,
     ):
         if n_particles < 1 or unseen_interval <= 0 or diffusion_std < 0:
             raise ValueError("need n_particles >= 1, unseen_interval > 0, diffusion_std >= 0")
@@ -361,7 +361,7 @@ class VisualMemory:
 
     @classmethod
     def restored(cls, model, n_particles, *, rng, beliefs, time,
-                 diffusion_std=0.01, unseen_interval=3.0) -> VisualMemory:
+                 diffusion_std, unseen_interval) -> VisualMemory:
         """A memory holding ``beliefs`` at ``time``: how a system whose
         state is an immutable snapshot of beliefs applies one event."""
         memory = cls(model, n_particles, rng=rng,

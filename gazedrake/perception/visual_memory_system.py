@@ -49,17 +49,6 @@ class MemoryState(Immutable):
     diffusion_count: int = 0
 
 
-@dc.dataclass(frozen=True)
-class MemorySettings:
-    seed: int
-    model: object
-    n_particles: int
-    diffusion_std: float
-    unseen_interval: float
-    kinds: dict
-    """Entity id -> "object" or "container"."""
-
-
 class VisualMemorySystem(LeafSystem):
     """One particle filter per entity seen, updated at every fixation.
 
@@ -82,9 +71,16 @@ class VisualMemorySystem(LeafSystem):
     unseen-diffusion is due.
     """
 
-    def __init__(self, *, settings: MemorySettings):
+    def __init__(self, *, perception, seed: int, model, kinds: dict):
+        """``perception`` is the Scenario's ``PerceptionConfig`` (particles
+        per entity, the unseen-diffusion rule), ``seed`` the trial's,
+        ``model`` the ``ObservationModel``, ``kinds`` entity id ->
+        "object" or "container"."""
         super().__init__()
-        self._settings = settings
+        self._perception = perception
+        self._seed = seed
+        self._model = model
+        self._kinds = kinds
         self._observations = self.DeclareAbstractInputPort(
             "observations", Value(ObservationSet()))
         self._arms = [self.DeclareAbstractInputPort(
@@ -105,11 +101,13 @@ class VisualMemorySystem(LeafSystem):
         return context.get_abstract_state(self._index).get_value()
 
     def _memory(self, state: MemoryState, time, counter) -> VisualMemory:
-        s = self._settings
+        perception = self._perception
         return VisualMemory.restored(
-            s.model, s.n_particles, rng=stream_rng(s.seed, "memory", counter),
+            self._model, perception.n_particles,
+            rng=stream_rng(self._seed, "memory", counter),
             beliefs=state.beliefs.entities, time=time,
-            diffusion_std=s.diffusion_std, unseen_interval=s.unseen_interval)
+            diffusion_std=perception.diffusion_std,
+            unseen_interval=perception.unseen_interval)
 
     def _CalcNextUpdateTime(self, context, output):
         output.SetAtIndex(0, self.memory_state(context).next_diffusion)
@@ -145,7 +143,7 @@ class VisualMemorySystem(LeafSystem):
         memory = self._memory(current, observations.time,
                               observations.fixation_id)
         detections = [
-            (e.entity_id, self._settings.kinds[e.entity_id],
+            (e.entity_id, self._kinds[e.entity_id],
              np.asarray(e.estimate_xy), e.height)
             for e in observations.estimates
             if np.all(np.isfinite(e.estimate_xy))]
