@@ -1,7 +1,7 @@
-"""The registries do the rest: a gaze strategy and a study registered at
-run time, and nothing else touched, are accepted by the Scenario, run a
-trial, and run as a one-cell study through the same command as every
-study."""
+"""The registries do the rest: a gaze strategy (also one with a
+parameter) and a study registered at run time, and nothing else touched,
+are accepted by the Scenario, run a trial, and run as a one-cell study
+through the same command as every study."""
 
 import dataclasses as dc
 
@@ -77,6 +77,35 @@ def test_a_registered_strategy_runs_a_trial(first_candidate):
     decisions = [e for e in result.log.events if e["event"] == "decision"]
     assert decisions, "the arbiter made no decision"
     assert all(d["values"]["strategy"] == "first_candidate" and d["values"]["candidate"] == 0 for d in decisions)
+
+
+class NthCandidateStrategy:
+    """A strategy with a knob: always candidate ``index`` (the last when
+    there are fewer)."""
+
+    deliberates = False
+
+    def __init__(self, *, index: int):
+        self._index = index
+
+    def decide(self, problem) -> GazeChoice:
+        k = min(self._index, len(problem.candidate_ids) - 1)
+        return GazeChoice(problem.candidates[k], int(problem.candidate_ids[k]),
+                          {"strategy": "nth_candidate", "candidate": k})
+
+
+def test_a_strategy_with_a_parameter_is_its_class_and_its_entry():
+    """The knob is set in the registry entry (``StrategyEntry.parameters``),
+    which builds the class with it: nothing else is touched."""
+    entry = StrategyEntry("nth_candidate", NthCandidateStrategy, "test: candidate 2 always",
+                          parameters={"index": 2})
+    with registered_strategy(entry):
+        assert strategy_entry("nth_candidate").build()._index == 2
+        result = RunTrial(_short_scenario("nth_candidate"))
+    decisions = [e for e in result.log.events if e["event"] == "decision"]
+    assert decisions, "the arbiter made no decision"
+    assert all(d["values"]["strategy"] == "nth_candidate" for d in decisions)
+    assert {d["values"]["candidate"] for d in decisions} >= {2}
 
 
 def _one_cell(request, _fov):
