@@ -293,12 +293,15 @@ def test_save_load_round_trip(tmp_path, fitted):
         assert int(data["format_version"]) == FORMAT_VERSION
 
 
-def test_load_refuses_other_versions(tmp_path, fitted):
+@pytest.mark.parametrize("version", [1, 2, FORMAT_VERSION + 1])
+def test_load_refuses_other_versions(tmp_path, fitted, version):
+    """Only the current format is read: every file in models/ is version
+    3, the readers of versions 1 and 2 are gone."""
     path = tmp_path / "model.npz"
     fitted[0].save(path)
     with np.load(path) as data:
         contents = dict(data)
-    contents["format_version"] = np.int64(FORMAT_VERSION + 1)
+    contents["format_version"] = np.int64(version)
     np.savez(path, **contents)
     with pytest.raises(ValueError, match="format"):
         ObservationModel.load(path)

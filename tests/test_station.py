@@ -14,7 +14,7 @@ from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import FixationCommand, GazeState, OptionCommand
 from gazedrake.station import GROUND_TRUTH, MakeStation
-from gazedrake.task_model import SIDES, ArmPosition, Option
+from gazedrake.task_model import SIDES, ArmPosition, Option, side_xy
 
 LOOKS = ([0.26, -0.10, 0.02], [0.26, 0.10, 0.02])
 """The scripted agent's fixations, in turn: each side's spawn region."""
@@ -88,9 +88,8 @@ def test_a_hand_written_agent_drives_the_station_for_30_seconds():
     for side in SIDES:
         status = plant.GetOutputPort(f"{side}_arm.status").Eval(context)
         assert status.arm_position == ArmPosition.ON_TABLE
-        rest = np.array([*scenario.workspace.rest_xy, 0.0]) * [1, 1 if side == "right" else -1, 0]
         palm = plant.GetOutputPort(f"{side}_arm.palm_position").Eval(context)
-        assert np.linalg.norm(palm[:2] - rest[:2]) < 0.02
+        assert np.linalg.norm(palm[:2] - side_xy(scenario.workspace.rest_xy, side)) < 0.02
     world = plant.GetOutputPort(GROUND_TRUTH + "world_state").Eval(context)
     assert world.spawn_count == scenario.task.initial_objects and world.placed_count == 0
 

@@ -29,8 +29,8 @@ from gazedrake.perception import cell_kernels, likelihood_kernels
 
 FORMAT_VERSION = 3
 """Version of the ``.npz`` layout written by ``ObservationModel.save``
-(2 adds ``shared_fractions``, 3 the ``LearntSetting``; version 1 files load
-with the fractions at zero, versions 1 and 2 with no setting)."""
+and the only one ``load`` reads (2 added ``shared_fractions``, 3 the
+``LearntSetting``; every file in models/ is version 3)."""
 
 FEATURE_NAMES = ("theta_g", "phi_g", "theta_o", "phi_o", "r_o")
 """Feature columns of ``spherical_features``, in order."""
@@ -553,13 +553,12 @@ class ObservationModel:
         """Read a file written by ``save``; refuses other format versions."""
         with np.load(path, allow_pickle=False) as data:
             version = int(data["format_version"])
-            if version not in (1, 2, FORMAT_VERSION):
+            if version != FORMAT_VERSION:
                 raise ValueError(f"observation model format {version}, expected {FORMAT_VERSION}")
             edges = [data[f"bin_edges_{k}"] for k in range(len(FEATURE_NAMES))]
-            shared = data["shared_fractions"] if version >= 2 else None
             return cls(
                 edges, data["means"], data["covs"], data["counts"], data["eye_position"], str(data["metadata"]),
-                shared, _setting_from(data),
+                data["shared_fractions"], _setting_from(data),
             )
 
 
