@@ -246,29 +246,13 @@ def _strategy(shared: _Shared):
         container_views=container_views(scenario, shared.search_points))
 
 
-def fixation_time(scenario) -> float:
-    """The least time a decision holds the eyes on the current fixation:
-    the arbiter field its strategy's entry names (Sprague and Ballard's
-    fixed fixation duration for theirs), nothing for the others."""
-    field = strategy_entry(scenario.arbiter.strategy).fixation_time_field
-    return float(getattr(scenario.arbiter, field)) if field else 0.0
-
-
 def _add_arbiter(builder, shared: _Shared, beliefs, choosers):
     scenario = shared.scenario
-    camera = scenario.camera
     arbiter = builder.AddNamedSystem("gaze_arbiter", GazeArbiter(
-        strategy=_strategy(shared),
-        decision_time_mode=scenario.arbiter.decision_time,
-        fixed_decision_time=scenario.arbiter.fixed_decision_time,
-        paper_decision_time=scenario.arbiter.paper_decision_time,
-        shortest_decision_time=fixation_time(scenario),
+        strategy=_strategy(shared), config=scenario.arbiter,
+        camera=scenario.camera, task=scenario.task,
         spawn_cells=spawn_regions(scenario, shared.scene),
-        camera_fov_y_deg=camera.focal.y,
-        camera_aspect=camera.width / camera.height,
-        object_radius=OBJECT_RADIUS,
-        initial_objects=scenario.task.initial_objects,
-        spawn_period=scenario.task.spawn_period))
+        object_radius=OBJECT_RADIUS))
     for side, chooser in choosers.items():
         builder.Connect(beliefs, chooser.GetInputPort("beliefs"))
         builder.Connect(chooser.GetOutputPort("outlook"),

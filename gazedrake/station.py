@@ -180,9 +180,8 @@ def MakeStation(scenario: Scenario, *, meshcat=None) -> Station:
         rules=task_rules(scenario, scene), pool_size=len(scene.objects),
         initial_objects=scenario.task.initial_objects))
     arms = _add_arms(builder, scenario, scene, world)
-    gaze = builder.AddNamedSystem("gaze_controller", GazeController(
-        eyes_time=scenario.gaze.eyes_time, neck_time=scenario.gaze.neck_time,
-        min_fixation_time=scenario.gaze.min_fixation_time))
+    gaze = builder.AddNamedSystem("gaze_controller",
+                                  GazeController(config=scenario.gaze))
     _add_pose_pipeline(builder, scene, arms, gaze, world)
     detector = _add_detector(builder, scenario, scene, world, arms, gaze)
     if meshcat is not None:

@@ -130,13 +130,13 @@ def RunTrial(scenario: Scenario, *, meshcat=None, live=False,
 
 
 DIAGRAM_ROWS = (
-    ("station",),
-    ("agent",),
+    ("station", "agent"),
     ("trial_log",),
 )
-"""The block diagram's rows, top to bottom, by system name: the station,
-the agent that reads and drives its ports, and the log of both. A system
-on no row goes where dot puts it."""
+"""The block diagram's rows, top to bottom, by system name: the station
+beside the agent that reads and drives its ports (so that the diagram is
+about as wide as it is tall and reads at README width), then the log of
+both. A system on no row goes where dot puts it."""
 
 
 def ReadableDot(dot: str) -> str:

@@ -42,15 +42,23 @@ class RecordingStrategy:
         return GazeChoice(np.array([0.27, 0.0, 0.02]), -1, {})
 
 
+def _wide_view_scenario() -> Scenario:
+    """The default scenario with a camera of 50 degrees vertical (320x240),
+    for which the cases below were worked out."""
+    scenario = Scenario()
+    scenario.camera.focal = CameraConfig.FovDegrees(y=50.0)
+    return scenario
+
+
 def _decide_once(time, placements):
     """Runs the arbiter alone to one decision at ``time`` with the eyes
     settled on ``LOOK``; returns the strategy's inputs."""
     strategy = RecordingStrategy()
+    scenario = _wide_view_scenario()
+    scenario.arbiter.decision_time = "zero"
     arbiter = GazeArbiter(
-        strategy=strategy, decision_time_mode="zero", fixed_decision_time=0.0,
-        spawn_cells=SPAWN_CELLS, camera_fov_y_deg=50.0,
-        camera_aspect=320 / 240, object_radius=0.02, initial_objects=2,
-        spawn_period=60.0)
+        strategy=strategy, config=scenario.arbiter, camera=scenario.camera, task=scenario.task,
+        spawn_cells=SPAWN_CELLS, object_radius=0.02)
     context = arbiter.CreateDefaultContext()
     context.SetTime(time)
     q_head = gaze_geometry.solve_head_angles(LOOK)
@@ -85,8 +93,7 @@ def test_the_gaze_problem_reads_the_staleness_as_objects(q, model):
     view for part of it (the far point's view holds one of the two right
     cells)."""
     inputs = _decide_once(130.0, 1)
-    scenario = Scenario()
-    scenario.camera.focal = CameraConfig.FovDegrees(y=50.0)
+    scenario = _wide_view_scenario()
     scenario.arbiter.n_imaginary_observations = 5
     strategy = ProblemStrategy(
         scenario=scenario, arm=ArmModel(q=q, discount=0.9, success=SuccessModel(0.01)), model=model,

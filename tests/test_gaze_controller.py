@@ -10,11 +10,12 @@ from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import FixationCommand
 from gazedrake.robot import gaze_geometry
+from gazedrake.scenario import GazeConfig
 
 
 def _controller():
-    return GazeController(eyes_time=0.25, neck_time=0.75,
-                          min_fixation_time=0.3)
+    return GazeController(config=GazeConfig(eyes_time=0.25, neck_time=0.75,
+                                            min_fixation_time=0.3))
 
 
 def _run_to(controller, point, until):

@@ -40,12 +40,14 @@ class GazeController(LeafSystem):
     new command.
     """
 
-    def __init__(self, *, eyes_time, neck_time, min_fixation_time):
-        """A joint that need not move (by under 0.1 degree) adds no time to
-        the shift; no fixation settles sooner than ``min_fixation_time``."""
+    def __init__(self, *, config):
+        """``config`` is the Scenario's ``GazeConfig``: the neck's and the
+        eyes' move times and the shortest fixation. A joint that need not
+        move (by under 0.1 degree) adds no time to the shift; no fixation
+        settles sooner than ``config.min_fixation_time``."""
         super().__init__()
-        self._durations = np.array([neck_time] * 3 + [eyes_time] * 3)
-        self._min_fixation_time = min_fixation_time
+        self._durations = np.array([config.neck_time] * 3 + [config.eyes_time] * 3)
+        self._min_fixation_time = config.min_fixation_time
         self._command = self.DeclareAbstractInputPort(
             "fixation_command", Value(FixationCommand()))
         self._index = self.DeclareAbstractState(Value(GazeState()))

@@ -22,6 +22,7 @@ from pydrake.systems.framework import LeafSystem
 from gazedrake.decision import decision_time
 from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
+from gazedrake.decision.strategies import strategy_entry
 from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
@@ -33,6 +34,15 @@ from gazedrake.task_model import OBJECT_ENTITY_START, SIDES
 
 FIXATION_TARGETS = ("container", "object", "search point")
 """What a decided fixation is for, as the summary counts them."""
+
+
+def fixation_time(config) -> float:
+    """The least time a decision holds the eyes on the current fixation:
+    the ``ArbiterConfig`` field ``config``'s strategy's entry names (Sprague
+    and Ballard's fixed fixation duration for theirs), nothing for the
+    others."""
+    field = strategy_entry(config.strategy).fixation_time_field
+    return float(getattr(config, field)) if field else 0.0
 
 
 def fixation_target(entity_id: int) -> str:
@@ -88,11 +98,15 @@ class GazeArbiter(LeafSystem):
     commanded gaze settles (the eyes may be free from then on).
     """
 
-    def __init__(self, *, strategy, decision_time_mode, fixed_decision_time,
-                 spawn_cells, camera_fov_y_deg, camera_aspect, object_radius,
-                 initial_objects, spawn_period,
-                 paper_decision_time=0.5, shortest_decision_time=0.0):
-        """``spawn_cells`` maps each side to the centres (K, 3) of the equal
+    def __init__(self, *, strategy, config, camera, task, spawn_cells,
+                 object_radius):
+        """``config`` is the Scenario's ``ArbiterConfig`` (the decision-time
+        mode and its seconds; its strategy's entry says whether a look
+        holds the eyes a least time), ``camera`` its ``CameraConfig`` (the
+        view), ``task`` its ``TaskConfig`` (the objects at the start and
+        the spawn period, by which the arbiter expects new objects).
+        ``strategy`` decides (``decide(DecisionInputs)``, ``deliberates``).
+        ``spawn_cells`` maps each side to the centres (K, 3) of the equal
         cells that tile its spawn region, where new objects appear; the
         arbiter keeps, for each cell, how many objects had appeared (as far
         as the robot can know) when it was last seen: when an object of
@@ -100,24 +114,23 @@ class GazeArbiter(LeafSystem):
         (``field_of_view.in_field_of_view``), as the triangulation needs an
         object clear of the image border. A look marks searched only the
         cells it saw, so a view of part of a region leaves the rest stale.
-        ``shortest_decision_time`` is the least a decision is charged,
-        whatever the mode: a strategy with a fixed fixation duration
-        (Sprague and Ballard's) holds the eyes on each fixation that
-        long."""
+        A strategy with a fixed fixation duration (Sprague and Ballard's)
+        is charged at least that much per decision, whatever the mode
+        (``fixation_time``)."""
         super().__init__()
-        self._initial_objects = initial_objects
-        self._spawn_period = spawn_period
+        self._initial_objects = task.initial_objects
+        self._spawn_period = task.spawn_period
         cell_sides = np.array([side for side in SIDES for _ in spawn_cells[side]])
         self._cells_of_side = {side: cell_sides == side for side in SIDES}
         self._cells = np.vstack([np.asarray(spawn_cells[side], float).reshape(-1, 3) for side in SIDES])
-        self._fov = (camera_fov_y_deg, camera_aspect, object_radius)
-        if decision_time_mode not in DECISION_TIME_MODES:
-            raise ValueError(f"unknown decision time {decision_time_mode}")
+        self._fov = (camera.focal.y, camera.width / camera.height, object_radius)
+        if config.decision_time not in DECISION_TIME_MODES:
+            raise ValueError(f"unknown decision time {config.decision_time}")
         self._strategy = strategy
-        self._mode = decision_time_mode
-        self._fixed = fixed_decision_time
-        self._paper = paper_decision_time if strategy.deliberates else 0.0
-        self._shortest = shortest_decision_time
+        self._mode = config.decision_time
+        self._fixed = config.fixed_decision_time
+        self._paper = config.paper_decision_time if strategy.deliberates else 0.0
+        self._shortest = fixation_time(config)
         self._beliefs = self.DeclareAbstractInputPort(
             "beliefs", Value(BeliefSet()))
         self._arms = {side: self.DeclareAbstractInputPort(
