@@ -33,12 +33,12 @@ from gazedrake.control.policies import QmdpPolicy, RestingPolicy, ScriptedPolicy
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.decision.strategies import ProblemStrategy, strategy_entry
 from gazedrake.log_records import LOG_RECORDS, ExportLogRecords
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.oracle import OracleBeliefs
-from gazedrake.perception.projection import box_seen_whole
-from gazedrake.perception.triangulation import NoiseModel, intrinsics_from_camera_config
-from gazedrake.perception.triangulator import Triangulator, plane_heights
-from gazedrake.perception.visual_memory_system import VisualMemorySystem
+from gazedrake.perception.detection.projection import box_seen_whole
+from gazedrake.perception.estimation.triangulation import NoiseModel, intrinsics_from_camera_config
+from gazedrake.perception.estimation.triangulator_system import Triangulator, plane_heights
+from gazedrake.perception.memory.oracle_beliefs import OracleBeliefs
+from gazedrake.perception.memory.visual_memory_system import VisualMemorySystem
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.scenario import RepositoryPath, Scenario, observation_model_file
 from gazedrake.task_model import SIDES, Option, side_xy, spawn_cells

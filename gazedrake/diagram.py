@@ -20,7 +20,7 @@ from gazedrake.agent import Agent, MakeAgent
 from gazedrake.control.gaze_controller import GazeController
 from gazedrake.decision.arbiter import GazeArbiter
 from gazedrake.log_records import LOG_RECORDS
-from gazedrake.perception.detector import FixationReader
+from gazedrake.perception.detection.fixation_reader import FixationReader
 from gazedrake.replay import BeliefMarker, GazeMarker
 from gazedrake.scenario import Scenario
 from gazedrake.station import MakeStation, Station

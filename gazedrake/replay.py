@@ -31,7 +31,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.messages import GazeState
-from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.memory.beliefs import BeliefSet
 from gazedrake.robot import gaze_geometry
 from gazedrake.world.scene_models import TABLE_SIZE
 

@@ -37,8 +37,8 @@ from pydrake.visualization import ApplyVisualizationConfig, VisualizationConfig
 from gazedrake.control.arm_option_controller import ArmOptionController
 from gazedrake.control.gaze_controller import GazeController
 from gazedrake.log_records import LOG_RECORDS, ExportLogRecords
-from gazedrake.perception.detector import DiagramSite, FixationReader
-from gazedrake.perception.detectors import detector_kind
+from gazedrake.perception.detection.fixation_reader import DiagramSite, FixationReader
+from gazedrake.perception.detection.registry import detector_kind
 from gazedrake.replay import SetSeatedOppositeView
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.scenario import Scenario
@@ -125,7 +125,7 @@ def _add_arms(builder, scenario: Scenario, scene: Scene, world) -> dict:
 
 
 def _add_detector(builder, scenario, scene, world, arms, gaze):
-    """The detector the Scenario names (``perception.detectors``), reading
+    """The detector the Scenario names (``perception.detection.registry``), reading
     the gaze it serves."""
     kind = detector_kind(scenario.perception.detector)
     detector = kind.add_to_diagram(DiagramSite(builder, scenario, scene, world, arms))

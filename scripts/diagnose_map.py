@@ -36,7 +36,7 @@ import numpy as np
 
 from gazedrake.agent import search_points
 from gazedrake.experiment import map_diagnosis as diagnosis
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     LoadScenario,

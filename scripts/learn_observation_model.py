@@ -2,7 +2,7 @@
 
 The sweep over fixations and object positions in spherical coordinates, the
 fit of one bivariate Gaussian per cell and the figure like Fig. 4 C-E are
-``gazedrake.perception.observation_learning``; this is its command line.
+``gazedrake.perception.model.learning``; this is its command line.
 
     python scripts/learn_observation_model.py [--points N] [--seed S]
         [--detector rendered|projection] [--field-of-view DEG]
@@ -28,9 +28,9 @@ from pydrake.systems.sensors import CameraConfig
 
 from gazedrake.command_line import EXIT_USAGE, OneLineParser, bounded, output_path, run_main
 from gazedrake.output_files import save_whole
-from gazedrake.perception.detectors import detector_names
-from gazedrake.perception.observation_learning import draw_figure, fit, metadata_text, summary, sweep
-from gazedrake.perception.triangulation import NoiseModel
+from gazedrake.perception.detection.registry import detector_names
+from gazedrake.perception.estimation.triangulation import NoiseModel
+from gazedrake.perception.model.learning import draw_figure, fit, metadata_text, summary, sweep
 from gazedrake.scenario import (
     CAMERA_FOV_Y_DEG,
     MAX_OBSERVATION_NOISE,

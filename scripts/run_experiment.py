@@ -103,7 +103,7 @@ from gazedrake.experiment import study_registry as registry
 from gazedrake.experiment import study_runs
 from gazedrake.experiment.results_file import UnreadableResults, read_rows
 from gazedrake.output_files import FolderLock, FolderLocked
-from gazedrake.perception.detectors import detector_names
+from gazedrake.perception.detection.registry import detector_names
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     MAX_TRIAL_SECONDS,

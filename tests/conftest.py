@@ -11,7 +11,7 @@ from pydrake.systems.framework import DiagramBuilder
 from gazedrake.arm_model.smdp import load_q
 from gazedrake.event_clock import EventClock
 from gazedrake.log_records import LOG_RECORDS
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import Scenario
 from gazedrake.trial_log import EventLogSink
 from gazedrake.world.scene import MakeHumanoidPlant

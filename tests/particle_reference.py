@@ -4,8 +4,8 @@ the reference they are tested against to the bit
 
 import numpy as np
 
-from gazedrake.perception.observation_model import _cells_of, _check_finite, _feature_columns
-from gazedrake.perception.particle_filter import MIN_LOG_LIKELIHOOD, roughening_scale
+from gazedrake.perception.memory.particle_filter import MIN_LOG_LIKELIHOOD, roughening_scale
+from gazedrake.perception.model.observation_model import _cells_of, _check_finite, _feature_columns
 
 
 def cell_index(model, fixations, positions):

@@ -4,9 +4,9 @@ loops are checked against."""
 
 import numpy as np
 
-from gazedrake.perception import projection
-from gazedrake.perception import projection_kernels as kernels
-from gazedrake.perception.projection import _CUBE
+from gazedrake.perception.detection import projection
+from gazedrake.perception.detection import projection_kernels as kernels
+from gazedrake.perception.detection.projection import _CUBE
 
 
 def _project(points_world, camera_pose_world, intrinsics):

@@ -13,7 +13,7 @@ from gazedrake.decision.strategies import ProblemStrategy
 from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import ArmOutlook, GazeState
-from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.memory.beliefs import BeliefSet
 from gazedrake.robot import gaze_geometry
 from gazedrake.scenario import Scenario
 from gazedrake.task_model import SIDES, ArmPosition, ArmState, HandStatus, TableStatus

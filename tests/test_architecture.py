@@ -213,7 +213,7 @@ def test_each_command_named_below_its_script_is_still_named():
 
 
 INJECTED = [
-    ("gazedrake/perception/beliefs.py", "from gazedrake.trial_log import TrialLog"),
+    ("gazedrake/perception/memory/beliefs.py", "from gazedrake.trial_log import TrialLog"),
     ("gazedrake/robot/arm_ik.py", "def later():\n    import gazedrake.trial_log as log"),
     ("gazedrake/robot/arm_ik.py", "from ..decision import qmdp"),
     ("gazedrake/decision/gaze_values.py", "from . import arbiter\nfrom .. import scenario"),
@@ -226,7 +226,7 @@ INJECTED = [
     ("gazedrake/arm_model/outcomes.py", "from gazedrake.world.scene_models import CONTAINER_SIZE"),
     ("gazedrake/task_model.py", "from gazedrake.event_clock import EventClock"),
     ("gazedrake/messages.py", "from gazedrake import log_records"),
-    ("gazedrake/scenario/schema.py", "from gazedrake.perception.detectors import detector_kind"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.perception.detection.registry import detector_kind"),
     ("gazedrake/scenario/schema.py", "from gazedrake.scenario import validation"),
     ("gazedrake/scenario/schema.py", "from . import learnt_files"),
     ("gazedrake/scenario/schema.py", "from gazedrake import messages"),
@@ -265,7 +265,7 @@ def test_the_floor_check_places_every_new_module():
 
 
 @pytest.mark.parametrize("relative, injected", [
-    ("gazedrake/perception/beliefs.py", "from gazedrake.task_model import SIDES\nfrom . import triangulation"),
+    ("gazedrake/perception/memory/beliefs.py", "from gazedrake.task_model import SIDES\nfrom . import triangulation"),
     ("gazedrake/scenario/validation.py", "from gazedrake.scenario.schema import Scenario\nfrom . import schema"),
     ("gazedrake/scenario/schema.py", "from gazedrake.repository import REPOSITORY_ROOT"),
     ("gazedrake/benchmarks/study.py", "timed_script('simulate.py', '--duration', '1')"),

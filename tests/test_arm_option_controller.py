@@ -11,7 +11,7 @@ from gazedrake.control.arm_option_controller import MOVING, ArmOptionController
 from gazedrake.control.option_chooser import ArmOptionChooser
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import WorldState
-from gazedrake.perception.beliefs import BeliefSet, exact_belief
+from gazedrake.perception.memory.beliefs import BeliefSet, exact_belief
 from gazedrake.robot.arm_ik import ArmInverseKinematics
 from gazedrake.task_model import ArmPosition, HandStatus, ObjectStatus, Option
 from gazedrake.world.scene import AddScene, MakeHumanoidPlant

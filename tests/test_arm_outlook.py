@@ -11,7 +11,7 @@ from gazedrake.control.arm_option_controller import IDLE, MOVING, ArmControllerS
 from gazedrake.control.option_chooser import ArmOptionChooser
 from gazedrake.control.policies import ScriptedPolicy, SideAssignment, arm_outlook
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.beliefs import BeliefSet, exact_belief
+from gazedrake.perception.memory.beliefs import BeliefSet, exact_belief
 from gazedrake.task_model import OPTION_MEAN_DURATIONS, ArmPosition, HandStatus, Option, TableStatus
 
 SIDES = SideAssignment(table_centre_y=0.0, container_ids={"right": 0, "left": 1})

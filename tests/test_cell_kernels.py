@@ -4,8 +4,8 @@ numpy directions it replaced, bit for bit."""
 import numpy as np
 import pytest
 
-from gazedrake.perception import cell_kernels
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.model import cell_kernels
+from gazedrake.perception.model.observation_model import ObservationModel
 
 EYE = np.array([0.063, -0.034, 0.341])
 

@@ -8,7 +8,7 @@ view of its (H, W, 1) data) and wider integer types."""
 import numpy as np
 import pytest
 
-from gazedrake.perception.detection import Detection, detect_entities
+from gazedrake.perception.detection.label_blobs import Detection, detect_entities
 
 
 def _numpy_detect_entities(labels, label_to_entity):

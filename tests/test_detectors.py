@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 from conftest import deterministic_scenario
 
-from gazedrake.perception import detectors, projection_detector
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.detection import projection_detector
+from gazedrake.perception.detection import registry as detectors
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import PerceptionConfig, RepositoryPath, ScenarioError, ValidateScenario
 from gazedrake.trial import RunTrial
 

@@ -17,7 +17,7 @@ from gazedrake.decision.strategies import fig5_strategies, strategy_names
 from gazedrake.experiment import hand_eye, specs, studies
 from gazedrake.experiment.figures import map_figure
 from gazedrake.experiment.statistics import map_cells
-from gazedrake.perception.observation_model import read_learnt_setting
+from gazedrake.perception.model.observation_model import read_learnt_setting
 
 
 def _seeds_by_group(grid_specs):
@@ -239,7 +239,7 @@ def test_a_log_without_pixel_positions_is_refused():
 
 
 def test_the_foveal_radius_is_one_degree_of_the_scenarios_camera():
-    from gazedrake.perception.triangulation import intrinsics_from_camera_config
+    from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config
     intrinsics = intrinsics_from_camera_config(
         scenario_module.Scenario().camera)
     assert hand_eye.PRINCIPAL_POINT_PX == (intrinsics.cx, intrinsics.cy)

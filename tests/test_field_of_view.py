@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gazedrake.perception.field_of_view import camera_axes, horizontal_fov_deg, in_field_of_view
+from gazedrake.perception.detection.field_of_view import camera_axes, horizontal_fov_deg, in_field_of_view
 
 EYE = np.array([0.063, -0.034, 0.341])
 FOV_Y, ASPECT = 50.0, 320 / 240

@@ -26,10 +26,10 @@ from gazedrake.decision.gaze_strategies import (
 )
 from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.field_of_view import in_field_of_view
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import EntityBelief
-from gazedrake.perception.triangulation import pose_keys
+from gazedrake.perception.detection.field_of_view import in_field_of_view
+from gazedrake.perception.estimation.triangulation import pose_keys
+from gazedrake.perception.memory.particle_filter import EntityBelief
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
 
 EYE = np.array([0.063, -0.034, 0.341])

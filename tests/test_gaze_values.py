@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from gazedrake.arm_model.qmdp import SuccessModel, location_probability, option_values, particle_mass_within
 from gazedrake.decision import gaze_values as gv
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import EntityBelief, reweight
+from gazedrake.perception.memory.particle_filter import EntityBelief, reweight
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.task_model import ArmPosition, ArmState, HandStatus, Option, TableStatus
 
 EYE = np.array([0.063, -0.034, 0.341])

@@ -17,8 +17,8 @@ from gazedrake.control.policies import QmdpPolicy, SideAssignment, ValueGoals, a
 from gazedrake.decision import sprague_ballard
 from gazedrake.decision.gaze_strategies import GazeProblem, SpragueBallardStrategy, module_losses
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.beliefs import BeliefSet
-from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.perception.memory.beliefs import BeliefSet
+from gazedrake.perception.memory.particle_filter import EntityBelief
 from gazedrake.task_model import N_OPTIONS, N_STATES, ArmPosition, HandStatus, Option, TableStatus
 from gazedrake.trial import RunTrial
 

@@ -16,7 +16,7 @@ from gazedrake.decision import horizon_values as hv
 from gazedrake.decision.gaze_strategies import HorizonRewardStrategy, RewardStrategy
 from gazedrake.decision.strategies import strategy_entry
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.beliefs import BeliefSet, exact_belief
+from gazedrake.perception.memory.beliefs import BeliefSet, exact_belief
 from gazedrake.task_model import OPTION_MEAN_DURATIONS as D
 from gazedrake.task_model import ArmPosition, HandStatus, Option
 

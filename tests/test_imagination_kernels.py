@@ -7,8 +7,8 @@ import pytest
 
 from gazedrake.arm_model.qmdp import SuccessModel
 from gazedrake.decision import gaze_values as gv
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.triangulation import pose_keys
+from gazedrake.perception.estimation.triangulation import pose_keys
+from gazedrake.perception.model.observation_model import ObservationModel
 
 EYE = np.array([0.063, -0.034, 0.341])
 TOLERANCE = 1e-12

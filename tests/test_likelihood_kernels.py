@@ -11,7 +11,7 @@ import numpy as np
 import particle_reference as reference
 import pytest
 
-from gazedrake.perception.observation_model import ObservationModel, default_bin_edges
+from gazedrake.perception.model.observation_model import ObservationModel, default_bin_edges
 
 EYE = np.array([0.06, -0.034, 0.34])
 

@@ -6,7 +6,7 @@ import pytest
 from conftest import EYE
 
 from gazedrake.experiment import map_diagnosis as diagnosis
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.model.observation_model import ObservationModel
 
 SEARCH_POINTS = np.array([[0.27, 0.0, 0.02], [0.26, -0.10, 0.02], [0.24, -0.24, 0.02], [0.26, 0.10, 0.02],
                           [0.24, 0.24, 0.02]])

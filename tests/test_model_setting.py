@@ -9,7 +9,12 @@ import pytest
 from conftest import EYE, load_script
 
 from gazedrake.experiment import specs
-from gazedrake.perception.observation_model import FORMAT_VERSION, LearntSetting, ObservationModel, read_learnt_setting
+from gazedrake.perception.model.observation_model import (
+    FORMAT_VERSION,
+    LearntSetting,
+    ObservationModel,
+    read_learnt_setting,
+)
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     LoadScenario,

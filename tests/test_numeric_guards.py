@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from conftest import UNSEEN_DIFFUSION
 
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import VisualMemory, birth, systematic_resample
+from gazedrake.perception.memory.particle_filter import VisualMemory, birth, systematic_resample
+from gazedrake.perception.model.observation_model import ObservationModel
 
 EYE = np.array([0.06, -0.034, 0.34])
 POINT = np.array([0.27, -0.1, 0.02])

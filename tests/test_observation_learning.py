@@ -1,6 +1,6 @@
 """The committed observation model is what its script makes: a reduced,
 independently seeded rerun of the sweep and fit
-(``perception.observation_learning``, which
+(``perception.model.learning``, which
 scripts/learn_observation_model.py runs) agrees with
 models/observation_model_v2.npz within sampling error on the cells both
 populate well, and a rerun with a different noise level does not."""
@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gazedrake.perception import observation_learning
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.triangulation import NoiseModel
+from gazedrake.perception.estimation.triangulation import NoiseModel
+from gazedrake.perception.model import learning as observation_learning
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import Scenario
 
 ROOT = Path(__file__).resolve().parent.parent

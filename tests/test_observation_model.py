@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import multivariate_normal
 
-from gazedrake.perception.observation_model import (
+from gazedrake.perception.model.observation_model import (
     COVARIANCE_FLOOR,
     DEFAULT_STD,
     FORMAT_VERSION,

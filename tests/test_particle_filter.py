@@ -8,8 +8,7 @@ from conftest import UNSEEN_DIFFUSION
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gazedrake.perception.observation_model import ObservationModel, default_bin_edges
-from gazedrake.perception.particle_filter import (
+from gazedrake.perception.memory.particle_filter import (
     EntityBelief,
     VisualMemory,
     birth,
@@ -21,6 +20,7 @@ from gazedrake.perception.particle_filter import (
     systematic_resample,
     update,
 )
+from gazedrake.perception.model.observation_model import ObservationModel, default_bin_edges
 
 EYE = np.array([0.06, -0.034, 0.34])
 TABLE_Z = -0.063

@@ -11,8 +11,8 @@ import numpy as np
 import particle_reference as reference
 import pytest
 
-from gazedrake.perception import particle_kernels
-from gazedrake.perception.particle_filter import (
+from gazedrake.perception.memory import particle_kernels
+from gazedrake.perception.memory.particle_filter import (
     effective_sample_size,
     repeat_weight,
     reweight,

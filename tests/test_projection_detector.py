@@ -8,9 +8,9 @@ import pytest
 from conftest import camera_aimed_at, deterministic_scenario
 
 from gazedrake.control.arm_option_controller import HOME_POSTURE
-from gazedrake.perception import projection
-from gazedrake.perception.projection import ArmOccluder, project_entities
-from gazedrake.perception.triangulation import Intrinsics
+from gazedrake.perception.detection import projection
+from gazedrake.perception.detection.projection import ArmOccluder, project_entities
+from gazedrake.perception.estimation.triangulation import Intrinsics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.trial import RunTrial
 

@@ -15,10 +15,10 @@ import pytest
 from conftest import camera_aimed_at
 
 from gazedrake.control.arm_option_controller import HOME_POSTURE
-from gazedrake.perception import projection
-from gazedrake.perception import projection_kernels as kernels
-from gazedrake.perception.projection import ArmOccluder, ArmParts
-from gazedrake.perception.triangulation import Intrinsics
+from gazedrake.perception.detection import projection
+from gazedrake.perception.detection import projection_kernels as kernels
+from gazedrake.perception.detection.projection import ArmOccluder, ArmParts
+from gazedrake.perception.estimation.triangulation import Intrinsics
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 
 INTRINSICS = Intrinsics(257.0, 257.0, 159.0, 119.0)

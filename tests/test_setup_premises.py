@@ -18,8 +18,8 @@ import itertools
 import numpy as np
 import pytest
 
-from gazedrake.perception.field_of_view import in_field_of_view
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.detection.field_of_view import in_field_of_view
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.robot.gaze_geometry import eye_pose_world, pointing_error, solve_head_angles
 from gazedrake.scenario import RepositoryPath, Scenario
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy
@@ -168,10 +168,10 @@ def test_resting_hands_leave_new_objects_and_containers_visible():
     table centre sees whole with the arms out of the way is still seen
     (at least min_visible_fraction of it) with both hands at rest, and so
     is each container from a fixation on it."""
-    from gazedrake.perception.detection import detect_entities
-    from gazedrake.perception.rig import RenderRig
-    from gazedrake.perception.triangulation import intrinsics_from_camera_config, visible_fraction
-    from gazedrake.perception.triangulator import container_visible_fraction
+    from gazedrake.perception.detection.label_blobs import detect_entities
+    from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config, visible_fraction
+    from gazedrake.perception.estimation.triangulator_system import container_visible_fraction
+    from gazedrake.perception.model.render_rig import RenderRig
     rig = RenderRig(SCENARIO)
     intrinsics = intrinsics_from_camera_config(SCENARIO.camera)
     rest = _rest_postures()
@@ -220,9 +220,9 @@ def test_resting_hands_leave_new_objects_and_containers_visible():
 
 def test_the_old_rest_point_hid_new_objects():
     """Over the spawn region (the previous default) the check fails."""
-    from gazedrake.perception.detection import detect_entities
-    from gazedrake.perception.rig import RenderRig
-    from gazedrake.perception.triangulation import intrinsics_from_camera_config, visible_fraction
+    from gazedrake.perception.detection.label_blobs import detect_entities
+    from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config, visible_fraction
+    from gazedrake.perception.model.render_rig import RenderRig
     from gazedrake.robot.arm_ik import ArmInverseKinematics
     from gazedrake.world.scene import MakeHumanoidPlant
     rig = RenderRig(SCENARIO)
@@ -245,10 +245,10 @@ def _container_fraction_with_palm_at(offset_xy) -> float:
     """The right container's visible fraction from a fixation on it, the
     right palm at release height ``offset_xy`` (m) from the container's
     centre."""
-    from gazedrake.perception.detection import detect_entities
-    from gazedrake.perception.rig import RenderRig
-    from gazedrake.perception.triangulation import intrinsics_from_camera_config
-    from gazedrake.perception.triangulator import container_visible_fraction
+    from gazedrake.perception.detection.label_blobs import detect_entities
+    from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config
+    from gazedrake.perception.estimation.triangulator_system import container_visible_fraction
+    from gazedrake.perception.model.render_rig import RenderRig
     from gazedrake.robot.arm_ik import ArmInverseKinematics
     from gazedrake.world.scene import MakeHumanoidPlant
     rig = RenderRig(SCENARIO)
@@ -294,8 +294,8 @@ def test_a_view_judged_to_hold_a_container_shows_it_clear_of_the_border():
     triangulator needs. (The earlier test, every corner of the box in the
     frustum from the current eye, failed this at 46.3 degrees.)"""
     from gazedrake.agent import container_views, search_points
-    from gazedrake.perception.detection import detect_entities
-    from gazedrake.perception.rig import RenderRig
+    from gazedrake.perception.detection.label_blobs import detect_entities
+    from gazedrake.perception.model.render_rig import RenderRig
     from gazedrake.scenario import LoadScenario
     cut, judged = [], 0
     for fov in (23.2, 30.9, 38.6, 46.3):

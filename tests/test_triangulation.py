@@ -7,17 +7,17 @@ import numpy as np
 import pytest
 
 from gazedrake.immutable import frozen_array
-from gazedrake.perception.detection import Detection, detect_entities
-from gazedrake.perception.detector import DetectionSet
-from gazedrake.perception.rig import RenderRig
-from gazedrake.perception.triangulation import (
+from gazedrake.perception.detection.fixation_reader import DetectionSet
+from gazedrake.perception.detection.label_blobs import Detection, detect_entities
+from gazedrake.perception.estimation.triangulation import (
     NoiseModel,
     estimate_fixation,
     intrinsics_from_camera_config,
     noisy_head_reading,
     triangulate,
 )
-from gazedrake.perception.triangulator import ObservationSet, Triangulator, plane_heights
+from gazedrake.perception.estimation.triangulator_system import ObservationSet, Triangulator, plane_heights
+from gazedrake.perception.model.render_rig import RenderRig
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.scenario import Scenario
 
@@ -221,7 +221,7 @@ def test_triangulator_noise_is_deterministic_per_fixation(rig, intrinsics):
 
 
 def test_visible_fraction_of_a_whole_and_a_half_hidden_sphere():
-    from gazedrake.perception.triangulation import Intrinsics, visible_fraction
+    from gazedrake.perception.estimation.triangulation import Intrinsics, visible_fraction
     intrinsics = Intrinsics(257.34, 257.34, 159.0, 119.0)
     camera = np.zeros(3)
     estimate = np.array([0.0, 0.0, 0.4])
@@ -258,7 +258,7 @@ def test_repeated_looks_at_one_point_share_the_joint_reading_error(rig, intrinsi
 
 
 def test_pose_keys_are_the_fixation_point_to_one_millimetre():
-    from gazedrake.perception.triangulation import pose_key, pose_keys
+    from gazedrake.perception.estimation.triangulation import pose_key, pose_keys
     rng = np.random.default_rng(13)
     points = np.vstack([rng.uniform(-60.0, 60.0, (200, 3)), rng.uniform(-1.0, 1.0, (200, 3))])
 
@@ -272,7 +272,7 @@ def test_pose_keys_are_the_fixation_point_to_one_millimetre():
 
 
 def test_one_pose_key_is_the_batched_one_at_ties_limits_and_non_finite_points():
-    from gazedrake.perception.triangulation import pose_key, pose_keys
+    from gazedrake.perception.estimation.triangulation import pose_key, pose_keys
     points = np.array([[0.0005, -0.0005, 0.0015], [0.0025, -0.0, 1e-300], [49.9995, -49.9995, 50.0005],
                        [1e300, -1e300, 0.0], [1e306, 0.2, -0.1]])
     with np.errstate(over="ignore", invalid="ignore"):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from gazedrake.perception.field_of_view import camera_axes, in_field_of_view
+from gazedrake.perception.detection.field_of_view import camera_axes, in_field_of_view
 
 FOV_Y, ASPECT = 50.0, 320 / 240
 

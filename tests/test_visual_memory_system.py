@@ -8,9 +8,9 @@ from pydrake.systems.analysis import Simulator
 from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import ArmStatus
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.triangulator import EntityEstimate, ObservationSet
-from gazedrake.perception.visual_memory_system import VisualMemorySystem
+from gazedrake.perception.estimation.triangulator_system import EntityEstimate, ObservationSet
+from gazedrake.perception.memory.visual_memory_system import VisualMemorySystem
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import PerceptionConfig
 from gazedrake.task_model import ArmPosition, HandStatus
 

@@ -25,8 +25,8 @@ from gazedrake.arm_model.qmdp import SuccessModel
 from gazedrake.arm_model.smdp import load_q
 from gazedrake.decision.gaze_strategies import GazeProblem, HorizonRewardStrategy, RewardStrategy
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.perception.memory.particle_filter import EntityBelief
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.repository import RepositoryPath
 from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
 

@@ -6,7 +6,7 @@ import tempfile
 from pathlib import Path
 
 from gazedrake.benchmarks.scripts import timed_script
-from gazedrake.perception.detectors import detector_names
+from gazedrake.perception.detection.registry import detector_names
 
 POINTS = 150_000
 

@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from gazedrake.arm_model.qmdp import particle_mass_within
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import VisualMemory, birth, update
+from gazedrake.perception.memory.particle_filter import VisualMemory, birth, update
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import PerceptionConfig, RepositoryPath, Scenario
 
 UNSEEN_DIFFUSION = {"diffusion_std": PerceptionConfig().diffusion_std,

@@ -18,8 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import VisualMemory
+from gazedrake.perception.memory.particle_filter import VisualMemory
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import PerceptionConfig
 
 UNSEEN_DIFFUSION = {"diffusion_std": PerceptionConfig().diffusion_std,

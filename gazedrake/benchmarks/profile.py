@@ -27,8 +27,10 @@ import pstats
 
 from gazedrake import diagram, event_clock, trial
 from gazedrake.decision import arbiter
-from gazedrake.perception import detection, projection_detector, rendered_detector, visual_memory_system
-from gazedrake.perception.detectors import detector_names
+from gazedrake.perception.detection import label_blobs as detection
+from gazedrake.perception.detection import projection_detector, rendered_detector
+from gazedrake.perception.detection.registry import detector_names
+from gazedrake.perception.memory import visual_memory_system
 from gazedrake.robot import arm_ik, gaze_geometry
 from gazedrake.scenario import Scenario
 

@@ -13,9 +13,9 @@ import time
 from contextlib import contextmanager
 
 from gazedrake.control import gaze_controller
-from gazedrake.perception import projection, rendered_detector
-from gazedrake.perception.detector import FixationReader
-from gazedrake.perception.detectors import detector_names
+from gazedrake.perception.detection import projection, rendered_detector
+from gazedrake.perception.detection.fixation_reader import FixationReader
+from gazedrake.perception.detection.registry import detector_names
 from gazedrake.robot import arm_ik
 from gazedrake.scenario import Scenario
 from gazedrake.trial import RunTrial

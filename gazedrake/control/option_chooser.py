@@ -16,7 +16,7 @@ from pydrake.systems.framework import LeafSystem
 from gazedrake.control.arm_option_controller import IDLE, WAITING, ArmControllerState, palm_position
 from gazedrake.immutable import frozen_array
 from gazedrake.messages import ArmOutlook, OptionCommand
-from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.memory.beliefs import BeliefSet
 from gazedrake.task_model import Option
 
 

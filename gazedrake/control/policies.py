@@ -17,7 +17,7 @@ import numpy as np
 from gazedrake.arm_model import goal_values
 from gazedrake.arm_model.qmdp import ArmModel, location_probability, option_values
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.memory.beliefs import BeliefSet
 from gazedrake.task_model import (
     OPTION_MEAN_DURATIONS,
     SIDE_Y_DIRECTION,

@@ -27,8 +27,8 @@ from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
 from gazedrake.messages import ArmOutlook, FixationCommand, GazeState
-from gazedrake.perception.beliefs import BeliefSet
-from gazedrake.perception.field_of_view import in_field_of_view
+from gazedrake.perception.detection.field_of_view import in_field_of_view
+from gazedrake.perception.memory.beliefs import BeliefSet
 from gazedrake.robot import gaze_geometry
 from gazedrake.task_model import OBJECT_ENTITY_START, SIDES
 

@@ -8,7 +8,7 @@ import dataclasses as dc
 import numpy as np
 
 from gazedrake.messages import GazeState
-from gazedrake.perception.beliefs import BeliefSet
+from gazedrake.perception.memory.beliefs import BeliefSet
 
 
 @dc.dataclass(frozen=True)

@@ -62,9 +62,9 @@ from gazedrake.decision import gaze_values as gv
 from gazedrake.decision import horizon_values as hv
 from gazedrake.decision import sprague_ballard as sb
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.field_of_view import in_field_of_view
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.perception.detection.field_of_view import in_field_of_view
+from gazedrake.perception.memory.particle_filter import EntityBelief
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDE_Y_DIRECTION, HandStatus
 
 DEFAULT_MIN_GAIN = 1e-6

@@ -85,9 +85,9 @@ from gazedrake.arm_model.qmdp import (
 )
 from gazedrake.decision import imagination_kernels as kernels
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.particle_filter import EntityBelief, repeat_weight
-from gazedrake.perception.triangulation import pose_keys
+from gazedrake.perception.estimation.triangulation import pose_keys
+from gazedrake.perception.memory.particle_filter import EntityBelief, repeat_weight
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.task_model import ArmState, TableStatus
 
 NEW_OBJECT_RATE = float(np.log(2.0))

@@ -93,7 +93,7 @@ import numpy as np
 from gazedrake.arm_model.qmdp import SuccessModel, option_values
 from gazedrake.decision import gaze_values as gv
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.perception.memory.particle_filter import EntityBelief
 from gazedrake.task_model import ArmState
 
 LOOK_BASES = ("value", "search", "fallback")

@@ -34,9 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-from gazedrake.perception.field_of_view import in_field_of_view
-from gazedrake.perception.projection import project_entities
-from gazedrake.perception.triangulation import intrinsics_from_camera_config
+from gazedrake.perception.detection.field_of_view import in_field_of_view
+from gazedrake.perception.detection.projection import project_entities
+from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy, spawn_cells
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS

@@ -12,7 +12,7 @@ import json
 from gazedrake import scenario as scenario_module
 from gazedrake.decision import decision_time
 from gazedrake.decision.strategies import fig5_strategies, strategy_entry, strategy_names
-from gazedrake.perception.detectors import detector_kind, detector_names
+from gazedrake.perception.detection.registry import detector_kind, detector_names
 
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
 PAPER_SENSITIVITIES = (0.01, 0.02)

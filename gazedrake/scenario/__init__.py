@@ -18,7 +18,7 @@ may name are ``decision.strategies.strategy_names()``).
 """
 
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
-from gazedrake.perception.observation_model import LearntSetting
+from gazedrake.perception.model.observation_model import LearntSetting
 from gazedrake.repository import REPOSITORY_ROOT, RepositoryPath
 from gazedrake.scenario.learnt_files import (
     learn_model_command,

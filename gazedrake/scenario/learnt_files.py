@@ -5,8 +5,8 @@ setting lives and the command that learns it."""
 
 import dataclasses as dc
 
-from gazedrake.perception.detectors import detector_kind
-from gazedrake.perception.observation_model import LearntSetting
+from gazedrake.perception.detection.registry import detector_kind
+from gazedrake.perception.model.observation_model import LearntSetting
 from gazedrake.scenario.schema import CAMERA_FOV_Y_DEG, DEFAULT_IMAGE_SIZE, PerceptionConfig
 
 

@@ -284,7 +284,7 @@ class PerceptionConfig:
     observation_noise: float = dc.field(
         default=1.0, metadata=physical_range(0.0, MAX_OBSERVATION_NOISE, ""))
     """Scales every triangulation noise source together: 0 = noiseless
-    geometry, 1 = the default noise (``perception.triangulation``). Range
+    geometry, 1 = the default noise (``perception.estimation.triangulation``). Range
     0 to ``MAX_OBSERVATION_NOISE``."""
 
     min_visible_fraction: float = dc.field(default=0.5,
@@ -315,7 +315,7 @@ class PerceptionConfig:
 
     detector: str = "rendered"
     """How a fixation's image is read: the name of a registered detector
-    (``perception.detectors``, where each says what it reads and which
+    (``perception.detection.registry``, where each says what it reads and which
     field below names its observation model file; ``validation`` checks
     the name). The default reads the camera's rendered label image."""
 

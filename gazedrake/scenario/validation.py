@@ -17,8 +17,8 @@ from pydrake.systems.sensors import CameraConfig
 from gazedrake.arm_model.goal_values import GOAL_CHOICES
 from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.decision.strategies import strategy_entry, strategy_names
-from gazedrake.perception.detectors import detector_names
-from gazedrake.perception.observation_model import read_learnt_setting
+from gazedrake.perception.detection.registry import detector_names
+from gazedrake.perception.model.observation_model import read_learnt_setting
 from gazedrake.repository import RepositoryPath
 from gazedrake.scenario.learnt_files import (
     learn_model_command,

@@ -8,8 +8,8 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.immutable import Immutable, frozen_array
-from gazedrake.perception.detector import DetectionSet
-from gazedrake.perception.triangulation import (
+from gazedrake.perception.detection.fixation_reader import DetectionSet
+from gazedrake.perception.estimation.triangulation import (
     NoiseModel,
     estimate_fixation,
     intrinsics_from_camera_config,

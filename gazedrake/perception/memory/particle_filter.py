@@ -28,9 +28,9 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from gazedrake.perception import particle_kernels
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.triangulation import pose_key
+from gazedrake.perception.estimation.triangulation import pose_key
+from gazedrake.perception.memory import particle_kernels
+from gazedrake.perception.model.observation_model import ObservationModel
 
 MIN_LOG_LIKELIHOOD = math.log(np.finfo(float).tiny)
 """A particle explains an observation when its log-likelihood is at least this

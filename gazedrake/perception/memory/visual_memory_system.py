@@ -23,9 +23,9 @@ from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
 from gazedrake.messages import ArmStatus
-from gazedrake.perception.beliefs import BeliefSet
-from gazedrake.perception.particle_filter import VisualMemory
-from gazedrake.perception.triangulator import ObservationSet
+from gazedrake.perception.estimation.triangulator_system import ObservationSet
+from gazedrake.perception.memory.beliefs import BeliefSet
+from gazedrake.perception.memory.particle_filter import VisualMemory
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import SIDES, ArmPosition, HandStatus
 

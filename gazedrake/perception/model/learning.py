@@ -43,10 +43,20 @@ from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 from tqdm import tqdm
 
 from gazedrake.output_files import save_whole
-from gazedrake.perception.detectors import detector_kind
-from gazedrake.perception.observation_model import FEATURE_NAMES, LearntSetting, ObservationModel, spherical_features
-from gazedrake.perception.rig import RenderRig
-from gazedrake.perception.triangulation import NoiseModel, estimate_fixation, intrinsics_from_camera_config, pose_key
+from gazedrake.perception.detection.registry import detector_kind
+from gazedrake.perception.estimation.triangulation import (
+    NoiseModel,
+    estimate_fixation,
+    intrinsics_from_camera_config,
+    pose_key,
+)
+from gazedrake.perception.model.observation_model import (
+    FEATURE_NAMES,
+    LearntSetting,
+    ObservationModel,
+    spherical_features,
+)
+from gazedrake.perception.model.render_rig import RenderRig
 from gazedrake.random_streams import stream_rng
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.world.scene import table_bounds

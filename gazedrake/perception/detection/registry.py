@@ -12,7 +12,7 @@ import importlib
 import pkgutil
 from pathlib import Path
 
-from gazedrake.perception.detector import DetectorKind
+from gazedrake.perception.detection.fixation_reader import DetectorKind
 
 MODULE_SUFFIX = "_detector"
 """How the name of a module that declares a detector ends."""
@@ -26,7 +26,7 @@ def _declared() -> dict[str, DetectorKind]:
     for name in modules:
         if not name.endswith(MODULE_SUFFIX):
             continue
-        kind = importlib.import_module(f"gazedrake.perception.{name}").DETECTOR
+        kind = importlib.import_module(f"gazedrake.perception.detection.{name}").DETECTOR
         if kind.name in kinds:
             raise ValueError(f"detector {kind.name!r} is declared twice (in {name})")
         kinds[kind.name] = kind

@@ -6,8 +6,8 @@ from pydrake.common.value import Value
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.sensors import ApplyCameraConfig, ImageLabel16I
 
-from gazedrake.perception.detection import detect_entities
-from gazedrake.perception.detector import DetectorKind, DiagramSite, FixationReader
+from gazedrake.perception.detection.fixation_reader import DetectorKind, DiagramSite, FixationReader
+from gazedrake.perception.detection.label_blobs import detect_entities
 
 
 class RenderedDetector(FixationReader):

@@ -5,10 +5,10 @@ rendered image would show computed, and nothing rendered (much faster)."""
 
 import numpy as np
 
-from gazedrake.perception import projection
-from gazedrake.perception.detector import DetectorKind, DiagramSite, FixationReader
-from gazedrake.perception.projection import ArmOccluder
-from gazedrake.perception.triangulation import intrinsics_from_camera_config
+from gazedrake.perception.detection import projection
+from gazedrake.perception.detection.fixation_reader import DetectorKind, DiagramSite, FixationReader
+from gazedrake.perception.detection.projection import ArmOccluder
+from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config
 from gazedrake.robot import gaze_geometry
 from gazedrake.robot.humanoid_model import LINK_RADIUS, PALM_SIZE
 from gazedrake.task_model import SIDES

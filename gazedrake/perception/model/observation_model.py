@@ -25,7 +25,7 @@ from os import PathLike
 
 import numpy as np
 
-from gazedrake.perception import cell_kernels, likelihood_kernels
+from gazedrake.perception.model import cell_kernels, likelihood_kernels
 
 FORMAT_VERSION = 3
 """Version of the ``.npz`` layout written by ``ObservationModel.save``
@@ -57,7 +57,7 @@ class LearntSetting:
 
     detector: str
     """The detector's name (``perception.detector``, registered in
-    ``perception.detectors``)."""
+    ``perception.detection.registry``)."""
 
     fov_y_deg: float
     """Vertical field of view (degrees, ``camera.focal.y``)."""

@@ -34,8 +34,8 @@ import math
 
 import numpy as np
 
-from gazedrake.perception import projection_kernels as kernels
-from gazedrake.perception.detection import Detection
+from gazedrake.perception.detection import projection_kernels as kernels
+from gazedrake.perception.detection.label_blobs import Detection
 from gazedrake.robot import icub_kinematics as ik
 
 

@@ -9,7 +9,7 @@ immutable: an observation makes a new snapshot with a higher ``version``.
 import dataclasses as dc
 
 from gazedrake.immutable import Immutable, frozen_array
-from gazedrake.perception.particle_filter import EntityBelief
+from gazedrake.perception.memory.particle_filter import EntityBelief
 
 
 def exact_belief(entity_id, kind, position, time, held=False) -> EntityBelief:

@@ -22,7 +22,7 @@ import functools
 
 import numpy as np
 
-from gazedrake.perception import view_kernels
+from gazedrake.perception.detection import view_kernels
 
 
 def horizontal_fov_deg(fov_y_deg: float, aspect: float) -> float:

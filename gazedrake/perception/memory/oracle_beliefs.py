@@ -8,8 +8,8 @@ from pydrake.common.value import Value
 from pydrake.systems.framework import LeafSystem
 
 from gazedrake.messages import WorldState
-from gazedrake.perception.beliefs import BeliefSet, exact_belief
-from gazedrake.perception.detector import DetectionSet
+from gazedrake.perception.detection.fixation_reader import DetectionSet
+from gazedrake.perception.memory.beliefs import BeliefSet, exact_belief
 from gazedrake.task_model import ObjectStatus
 
 

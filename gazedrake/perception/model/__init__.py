@@ -1,0 +1,2 @@
+"""The observation model, learnt off-line: its cells and likelihoods and
+the sweep that learns it."""
