@@ -127,6 +127,40 @@ def test_readers_see_the_state_before_the_round():
     assert clock.rounds == 1 + 3 + 1
 
 
+def _nested_chain(times):
+    """The pulser in one Diagram exporting its count, two followers in
+    another with the count as an exported input (the station and the agent
+    as ``diagram.MakeGazeStation`` nests them), connected at the top."""
+    inner = DiagramBuilder()
+    pulser = inner.AddNamedSystem("pulser", Pulser(times))
+    inner.ExportOutput(pulser.GetOutputPort("count"), "count")
+    source = inner.Build()
+    inner = DiagramBuilder()
+    followers = [inner.AddNamedSystem(f"follower{i}", Follower()) for i in range(2)]
+    inner.ExportInput(followers[0].GetInputPort("count"), "count")
+    inner.Connect(followers[0].GetOutputPort("count"), followers[1].GetInputPort("count"))
+    readers = inner.Build()
+    builder = DiagramBuilder()
+    builder.AddSystem(source)
+    builder.AddSystem(readers)
+    builder.Connect(source.GetOutputPort("count"), readers.GetInputPort("count"))
+    simulator = Simulator(builder.Build())
+    simulator.Initialize()
+    return [pulser, *followers], simulator
+
+
+def test_nested_diagrams_are_driven_as_one():
+    """The clock finds the event systems inside nested diagrams, in the
+    order they were added, and follows connections through exported ports:
+    the handshake across the two diagrams completes at the instant."""
+    systems, simulator = _nested_chain([0.5])
+    clock = EventClock(simulator)
+    assert [s.system.get_name() for s in clock._systems] == ["pulser", "follower0", "follower1"]
+    clock.AdvanceTo(1.0)
+    assert [_state(s, simulator).times for s in systems] == [(0.5,)] * 3
+    assert clock.rounds == 1 + 3 + 1  # as the flat chain of test_readers_see_the_state_before_the_round
+
+
 def test_an_input_fixed_from_outside_is_seen_at_the_next_advance():
     follower = Follower()
     context = follower.CreateDefaultContext()
