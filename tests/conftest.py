@@ -11,7 +11,7 @@ from pydrake.systems.framework import DiagramBuilder
 from gazedrake.arm_model.smdp import load_q
 from gazedrake.event_clock import EventClock
 from gazedrake.log_records import LOG_RECORDS
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import Scenario
 from gazedrake.trial_log import EventLogSink
 from gazedrake.world.scene import MakeHumanoidPlant
@@ -28,6 +28,10 @@ def load_script(name: str):
     spec.loader.exec_module(module)
     return module
 
+
+UNSEEN_DIFFUSION = {"diffusion_std": Scenario().perception.diffusion_std,
+                    "unseen_interval": Scenario().perception.unseen_interval}
+"""The Scenario's unseen-diffusion rule, as a ``VisualMemory`` takes it."""
 
 EYE = np.array([0.063, -0.034, 0.341])
 """The right eye at the head's rest posture (world frame)."""
@@ -70,9 +74,15 @@ class LoggedSystem:
     Context in the Diagram's), then ``start`` opens the log and makes the
     event clock."""
 
-    def __init__(self, system):
+    def __init__(self, system, *, partners=(), connections=()):
+        """``partners`` are further systems of the Diagram, ``connections``
+        (output port, input port) pairs among them and ``system``."""
         builder = DiagramBuilder()
         builder.AddSystem(system)
+        for partner in partners:
+            builder.AddSystem(partner)
+        for output, input_ in connections:
+            builder.Connect(output, input_)
         self.sink = builder.AddNamedSystem("trial_log", EventLogSink(
             producers=[system.get_name()]))
         builder.Connect(system.GetOutputPort(LOG_RECORDS),

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import PortDataType
+from pydrake.systems.framework import Diagram, PortDataType
 
 from gazedrake.diagram import MakeGazeStation
 from gazedrake.scenario import Scenario
@@ -35,13 +35,14 @@ COMMAND_LINES = ("scripts/diagnose_map.py", "scripts/learn_observation_model.py"
 
 FLOORS = (
     ("gazedrake",),
-    ("immutable", "task_model", "random_streams", "event_clock", "output_files"),
-    ("messages", "log_records", "command_line"),
+    ("immutable", "task_model", "random_streams", "event_clock", "output_files", "repository"),
+    ("messages", "log_records", "command_line", "scenario.schema"),
     ("arm_model",),
     ("robot", "world"),
     ("perception",),
     ("decision", "control"),
     ("scenario", "replay", "trial_log"),
+    ("station", "agent"),
     ("diagram", "workspace_reach"),
     ("trial",),
     ("experiment",),
@@ -51,8 +52,9 @@ FLOORS = (
 )
 """Bottom first. "gazedrake" is the package's own ``__init__`` (which
 holds nothing but its docstring, so every module may import it); a folder
-stands for every module in it; a script is named by its path. The
-README's "Floors" draws this table."""
+stands for every module in it but those named on their own ("folder.module",
+as the Scenario's schema, plain data on a low floor of its own); a script
+is named by its path. The README's "Floors" draws this table."""
 
 FLOOR_OF = {unit: level for level, units in enumerate(FLOORS) for unit in units}
 
@@ -75,6 +77,8 @@ def _package_unit(module: str) -> str:
     """The unit of a dotted gazedrake name (gazedrake.arm_model.qmdp.X ->
     decision, gazedrake.trial -> trial, gazedrake -> gazedrake)."""
     parts = module.split(".")
+    if ".".join(parts[1:3]) in FLOOR_OF:
+        return ".".join(parts[1:3])
     return parts[1] if len(parts) > 1 else "gazedrake"
 
 
@@ -209,7 +213,7 @@ def test_each_command_named_below_its_script_is_still_named():
 
 
 INJECTED = [
-    ("gazedrake/perception/beliefs.py", "from gazedrake.trial_log import TrialLog"),
+    ("gazedrake/perception/memory/beliefs.py", "from gazedrake.trial_log import TrialLog"),
     ("gazedrake/robot/arm_ik.py", "def later():\n    import gazedrake.trial_log as log"),
     ("gazedrake/robot/arm_ik.py", "from ..decision import qmdp"),
     ("gazedrake/decision/gaze_values.py", "from . import arbiter\nfrom .. import scenario"),
@@ -222,6 +226,12 @@ INJECTED = [
     ("gazedrake/arm_model/outcomes.py", "from gazedrake.world.scene_models import CONTAINER_SIZE"),
     ("gazedrake/task_model.py", "from gazedrake.event_clock import EventClock"),
     ("gazedrake/messages.py", "from gazedrake import log_records"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.perception.detection.registry import detector_kind"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.scenario import validation"),
+    ("gazedrake/scenario/schema.py", "from . import learnt_files"),
+    ("gazedrake/scenario/schema.py", "from gazedrake import messages"),
+    ("gazedrake/station.py", "from gazedrake.agent import MakeAgent"),
+    ("gazedrake/agent.py", "from gazedrake.diagram import ConnectByName"),
     ("gazedrake/trial.py", "import subprocess\nsubprocess.run([sys.executable, 'scripts/simulate.py'])"),
     ("gazedrake/experiment/runner.py", "COMMAND = ['simulate.py', '--seed']"),
     ("gazedrake/experiment/runner.py", "SCRIPT = REPOSITORY / 'scripts' / 'make_models.py'"),
@@ -255,7 +265,9 @@ def test_the_floor_check_places_every_new_module():
 
 
 @pytest.mark.parametrize("relative, injected", [
-    ("gazedrake/perception/beliefs.py", "from gazedrake.task_model import SIDES\nfrom . import triangulation"),
+    ("gazedrake/perception/memory/beliefs.py", "from gazedrake.task_model import SIDES\nfrom . import triangulation"),
+    ("gazedrake/scenario/validation.py", "from gazedrake.scenario.schema import Scenario\nfrom . import schema"),
+    ("gazedrake/scenario/schema.py", "from gazedrake.repository import REPOSITORY_ROOT"),
     ("gazedrake/benchmarks/study.py", "timed_script('simulate.py', '--duration', '1')"),
     ("scripts/benchmark.py", "importlib.import_module(f'gazedrake.benchmarks.{area}')"),
     ("gazedrake/experiment/specs.py", "from gazedrake import scenario\nimportlib.import_module(f'yaml.{x}')"),
@@ -335,9 +347,8 @@ def test_every_abstract_port_of_the_diagram_has_a_typed_model(overrides):
     for group, fields in overrides.items():
         for key, value in fields.items():
             setattr(getattr(scenario, group), key, value)
-    diagram = MakeGazeStation(scenario).diagram
     untyped = []
-    for system in diagram.GetSystems():
+    for system in _leaf_systems(MakeGazeStation(scenario).diagram):
         ports = [system.get_input_port(i)
                  for i in range(system.num_input_ports())]
         ports += [system.get_output_port(i)
@@ -352,11 +363,18 @@ def test_every_abstract_port_of_the_diagram_has_a_typed_model(overrides):
     assert untyped == []
 
 
+def _leaf_systems(system) -> list:
+    """The leaf systems of ``system``, through every nested Diagram."""
+    if not isinstance(system, Diagram):
+        return [system]
+    return [leaf for child in system.GetSystems() for leaf in _leaf_systems(child)]
+
+
 def test_a_diagram_loads_each_learnt_file_once(monkeypatch):
-    from gazedrake import diagram
+    from gazedrake import agent
 
     loads = {"model": 0, "q": 0}
-    load_model, load_q = diagram.ObservationModel.load, diagram.load_q
+    load_model, load_q = agent.ObservationModel.load, agent.load_q
 
     def counted_model(path):
         loads["model"] += 1
@@ -366,8 +384,8 @@ def test_a_diagram_loads_each_learnt_file_once(monkeypatch):
         loads["q"] += 1
         return load_q(path)
 
-    monkeypatch.setattr(diagram.ObservationModel, "load", counted_model)
-    monkeypatch.setattr(diagram, "load_q", counted_q)
+    monkeypatch.setattr(agent.ObservationModel, "load", counted_model)
+    monkeypatch.setattr(agent, "load_q", counted_q)
     MakeGazeStation(Scenario())
     assert loads == {"model": 1, "q": 1}
 

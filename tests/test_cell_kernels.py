@@ -5,8 +5,8 @@ same, the test inputs lying off the bin edges by far more)."""
 import numpy as np
 import pytest
 
-from gazedrake.perception import cell_kernels
-from gazedrake.perception.observation_model import ObservationModel
+from gazedrake.perception.model import cell_kernels
+from gazedrake.perception.model.observation_model import ObservationModel
 
 EYE = np.array([0.063, -0.034, 0.341])
 

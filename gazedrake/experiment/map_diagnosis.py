@@ -34,15 +34,15 @@ from pathlib import Path
 
 import numpy as np
 
-from gazedrake.perception.field_of_view import in_field_of_view
-from gazedrake.perception.projection import project_entities
-from gazedrake.perception.triangulation import intrinsics_from_camera_config
+from gazedrake.perception.detection.field_of_view import in_field_of_view
+from gazedrake.perception.detection.projection import project_entities
+from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy, spawn_cells
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 
 SEARCH_POINT_NAMES = ("table centre", "right spawn region", "right container", "left spawn region", "left container")
-"""The search points in ``diagram.search_points`` order."""
+"""The search points in ``agent.search_points`` order."""
 
 CHI2_95_2D = 5.991
 """95% quantile of the chi-square distribution with 2 degrees of freedom."""

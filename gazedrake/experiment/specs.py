@@ -12,7 +12,7 @@ import json
 from gazedrake import scenario as scenario_module
 from gazedrake.decision import decision_time
 from gazedrake.decision.strategies import fig5_strategies, strategy_entry, strategy_names
-from gazedrake.perception.detectors import detector_kind, detector_names
+from gazedrake.perception.detection.registry import detector_kind, detector_names
 
 PAPER_STRATEGIES = ("reward", "random", "round_robin")
 PAPER_SENSITIVITIES = (0.01, 0.02)
@@ -280,7 +280,7 @@ def observation_model_path(detector: str, fov, noise) -> str | None:
     path = scenario_module.observation_model_path(
         model_setting(detector, fov, noise))
     default = scenario_module.PerceptionConfig(detector=detector)
-    return None if path == default.observation_model_file() else path
+    return None if path == scenario_module.observation_model_file(default) else path
 
 
 def matched_models(fov, noise) -> str:

@@ -32,9 +32,9 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from gazedrake.perception import particle_kernels
-from gazedrake.perception.observation_model import ObservationModel
-from gazedrake.perception.triangulation import pose_key
+from gazedrake.perception.estimation.triangulation import pose_key
+from gazedrake.perception.memory import particle_kernels
+from gazedrake.perception.model.observation_model import ObservationModel
 
 MIN_LOG_LIKELIHOOD = math.log(np.finfo(float).tiny)
 """A particle explains an observation when its log-likelihood is at least this
@@ -366,8 +366,8 @@ class VisualMemory:
         n_particles: int = 500,
         *,
         rng: np.random.Generator,
-        diffusion_std: float = 0.01,
-        unseen_interval: float = 3.0,
+        diffusion_std: float,
+        unseen_interval: float,
     ):
         if n_particles < 1 or unseen_interval <= 0 or diffusion_std < 0:
             raise ValueError("need n_particles >= 1, unseen_interval > 0, diffusion_std >= 0")
@@ -381,7 +381,7 @@ class VisualMemory:
 
     @classmethod
     def restored(cls, model, n_particles, *, rng, beliefs, time,
-                 diffusion_std=0.01, unseen_interval=3.0) -> VisualMemory:
+                 diffusion_std, unseen_interval) -> VisualMemory:
         """A memory holding ``beliefs`` at ``time``: how a system whose
         state is an immutable snapshot of beliefs applies one event."""
         memory = cls(model, n_particles, rng=rng,
