@@ -1,4 +1,4 @@
-"""Speed and cost figures of gazedrake against the targets of issues 8 and 16.
+"""Speed and cost figures of gazedrake against their targets.
 
 Usage: python scripts/benchmark.py [--only AREA ...]
                                    [--output benchmarks/latest.json]
@@ -25,16 +25,19 @@ area records when and on what machine it ran); the file's ``targets``
 table then compares every figure present with its target.
 """
 
-import argparse
 import importlib
 import json
 import os
 import platform
+import sys
 import time
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
+
+from gazedrake.command_line import EXIT_CODES_TEXT, EXIT_USAGE, OneLineParser, output_path, run_main
+from gazedrake.output_files import write_whole
 
 AREAS = ("trial", "profile", "long_trial", "render", "gaze", "perception",
          "particles", "study", "learning", "calibration")
@@ -103,27 +106,56 @@ def _run_area(area: str) -> dict:
     return result
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def _earlier_figures(path: Path) -> dict:
+    """The areas already in the output file (none if it does not exist);
+    one line and exit code 2 for a file that is not this script's JSON,
+    before any area runs (it would be lost, or the run would fail at its
+    end)."""
+    if not path.exists():
+        return {}
+    try:
+        areas = json.loads(path.read_text(encoding="utf-8")).get("areas", {})
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, AttributeError) as error:
+        raise BadOutput(f"--output {path} is not JSON of benchmark figures ({' '.join(str(error).split())[:80]}):"
+                        " move it away or choose another --output") from error
+    if not isinstance(areas, dict):
+        raise BadOutput(f"--output {path}: its areas are not a mapping; move it away or choose another --output")
+    return areas
+
+
+class BadOutput(ValueError):
+    """An output file that this script cannot add its figures to."""
+
+
+def main(argv=None) -> int:
+    """The command line; every way it ends has its exit code (``--help``)."""
+    return run_main(_main, argv, "benchmark.py")
+
+
+def _main(argv) -> int:
+    parser = OneLineParser(prog="benchmark.py", description=__doc__.splitlines()[0], epilog=EXIT_CODES_TEXT)
     parser.add_argument("--only", choices=AREAS, action="append",
                         help="run only this area (repeatable)")
-    parser.add_argument("--output", type=Path,
+    parser.add_argument("--output", type=output_path,
                         default=Path("benchmarks/latest.json"))
-    args = parser.parse_args()
-    figures = {}
-    if args.output.exists():
-        figures = json.loads(args.output.read_text()).get("areas", {})
+    args = parser.parse_args(argv)
+    try:
+        figures = _earlier_figures(args.output)
+    except BadOutput as error:
+        print(f"benchmark.py: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
     for area in args.only or AREAS:
         figures[area] = _run_area(area)
         args.output.parent.mkdir(parents=True, exist_ok=True)
-        args.output.write_text(json.dumps(
+        write_whole(args.output, json.dumps(
             {"targets": targets(figures), "areas": figures}, indent=1))
     print("targets:")
     for row in targets(figures):
         print(f"  {'met ' if row['met'] else 'MISS'} {row['target']:<50} "
               f"{row['value']:.4g} (wanted {row['wanted']})")
     print(f"wrote {args.output}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

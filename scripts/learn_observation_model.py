@@ -14,10 +14,6 @@ and noise it was learnt for (a scenario refuses a model of another), and,
 beside it, the figure. The default output is where a scenario of that
 setting looks for it (``scenario.observation_model_path``). The images are
 rendered in W processes (default 2); the result does not depend on W.
-
-Exit codes: 0 done; 2 a bad argument (one line); 3 an internal error (a
-bug: a traceback, then one line); 4 the output could not be written (one
-line, no half-written file left); 130 stopped by Ctrl-C.
 """
 
 import os
@@ -26,7 +22,7 @@ import time
 
 from pydrake.systems.sensors import CameraConfig
 
-from gazedrake.command_line import EXIT_USAGE, OneLineParser, bounded, output_path, run_main
+from gazedrake.command_line import EXIT_CODES_TEXT, EXIT_USAGE, OneLineParser, bounded, output_path, run_main
 from gazedrake.output_files import save_whole
 from gazedrake.perception.detectors import detector_names
 from gazedrake.perception.observation_learning import draw_figure, fit, metadata_text, summary, sweep
@@ -72,7 +68,7 @@ def _scenario(args) -> Scenario:
 def _parser() -> OneLineParser:
     parser = OneLineParser(prog="learn_observation_model.py",
                            description=__doc__.split("\n")[0],
-                           epilog=__doc__.split("\n\n")[-1].strip())
+                           epilog=EXIT_CODES_TEXT)
     parser.add_argument("--points", type=bounded(int, *POINTS_RANGE),
                         default=150_000,
                         help="fewest data points to record (default 150000; "

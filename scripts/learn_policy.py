@@ -3,10 +3,6 @@
 Prints the greedy option per state, checks the learnt Q against value
 iteration on the same model, and writes the Q-table (with its config and
 seed) to an ``.npz`` file that the execution phase loads.
-
-Exit codes: 0 done; 2 a bad argument (one line); 3 an internal error (a
-bug: a traceback, then one line); 4 the output could not be written (one
-line, no half-written file left); 130 stopped by Ctrl-C.
 """
 
 from __future__ import annotations
@@ -25,7 +21,7 @@ from gazedrake.arm_model.smdp import (
     save_q,
     value_iteration,
 )
-from gazedrake.command_line import OneLineParser, bounded, output_path, run_main
+from gazedrake.command_line import EXIT_CODES_TEXT, OneLineParser, bounded, output_path, run_main
 from gazedrake.output_files import save_whole
 from gazedrake.task_model import ALL_STATES
 
@@ -38,7 +34,7 @@ minutes (60 us an episode)."""
 
 def parse_args(argv=None) -> argparse.Namespace:
     parser = OneLineParser(prog="learn_policy.py", description=__doc__.splitlines()[0],
-                           epilog=__doc__.split("\n\n")[-1].strip())
+                           epilog=EXIT_CODES_TEXT)
     parser.add_argument("--seed", type=bounded(int, 0, 2**63 - 1), default=0, help="RNG seed for Q-learning")
     parser.add_argument("--output", type=output_path, default=Path("models/arm_policy.npz"),
                         help="the .npz to write (default models/arm_policy.npz)")

@@ -11,7 +11,7 @@ Usage:
         [--learn-models] [--scenario FILE] [--set YAML] [--retry-failed]
         [--no-logs] [--report-only] [--more-workers-than-cores]
 
-The studies of the paper's results (issue 9), each one command whose small
+The studies of the paper's results, each one command whose small
 result files (summary.md, figures, per-trial CSV) go to --results (default
 results/<study>):
     fig5           Fig. 5: 15 trials of 300 s at 1 and 2 cm for every gaze
@@ -32,7 +32,7 @@ results/<study>):
                    the hand's arrival and the grasp's end, from the event
                    logs of the fig5 trials (runs any fig5 trial missing
                    from its output folder, default out/experiments/fig5).
-    goals          arms that choose among goals (issue 19): reward,
+    goals          arms that choose among goals: reward,
                    reward_horizon, sprague_ballard, random and round_robin
                    (or --strategies) x goal choice nearest and value x both
                    arms and the right arm alone (the left at rest) x 1 and
@@ -73,11 +73,11 @@ JSON) and base_scenario.yaml. Prints the Markdown table at the end.
 --report-only (fig5, map, goals) rewrites the result files from the results.csv
 in --results without running a trial.
 
-Exit codes: 0 done; 1 every trial of a study failed; 2 a bad argument or
-scenario value (one line); 3 an internal error (a bug: a traceback, then one
-line); 4 an output could not be written (a full disk: one line, no
-half-written file left); 130 stopped by Ctrl-C or SIGTERM (finished trials
-are kept: run the same command again to resume).
+Repeated --set texts apply in order (the later --set wins for a field both
+give); a --set of what the study sets per trial (the seed, strategy,
+sensitivity, duration, perception mode) is refused: use the study's flags.
+Every seed (SEED + trial index) must lie in [0, 2**63 - 1], and no value
+may be given twice to a flag of several values.
 """
 
 import argparse
@@ -87,12 +87,17 @@ import os
 import sys
 from pathlib import Path
 
+import yaml
+
 from gazedrake.command_line import (
-    EXIT_ALL_FAILED,
+    EXIT_CODES_TEXT,
     EXIT_INTERRUPTED,
+    EXIT_TRIAL_FAILED,
     EXIT_USAGE,
+    STUDY_EXIT_CODE_TEXT,
     OneLineParser,
     bounded,
+    input_path,
     output_path,
     run_main,
 )
@@ -101,7 +106,7 @@ from gazedrake.decision.strategies import strategies_help, strategy_names
 from gazedrake.experiment import specs as study_specs
 from gazedrake.experiment import study_registry as registry
 from gazedrake.experiment import study_runs
-from gazedrake.experiment.results_file import UnreadableResults, read_rows
+from gazedrake.experiment.results_file import UnreadableResults, damaged_lines, read_rows
 from gazedrake.output_files import FolderLock, FolderLocked
 from gazedrake.perception.detectors import detector_names
 from gazedrake.scenario import (
@@ -118,6 +123,19 @@ MAX_TRIALS = 10_000
 """Trials per condition: the paper runs 15; 10,000 x 300 s is a week of a
 2-core machine per condition."""
 
+MAX_SEED = 2**63 - 1
+"""The largest seed of a trial (``random_seed``'s range)."""
+
+SET_BY_THE_STUDY = {"random_seed": "--seed", "arbiter.strategy": "--strategies",
+                    "task.grasp_sensitivity": "--sensitivities", "task.seconds_per_trial": "--duration",
+                    "perception.mode": "the oracle condition, or --no-oracle"}
+"""The scenario fields a study sets for each trial (the spec's), and the
+flag that sets them: a --set of one would be overridden, or would run
+something other than its rows' labels say."""
+
+LIST_FLAGS = ("strategies", "extra_strategies", "sensitivities", "values", "decision_times", "fovs", "noises")
+"""The flags of several values, none of which may be given twice."""
+
 REQUEST_FIELDS = ("trials", "duration", "seed", "strategies", "extra_strategies", "no_oracle", "sensitivities",
                   "decision_times", "fovs", "noises", "detector", "results")
 """The arguments a ``study_registry.StudyRequest`` takes by the same name."""
@@ -126,7 +144,8 @@ REQUEST_FIELDS = ("trials", "duration", "seed", "strategies", "extra_strategies"
 def _parser():
     parser = OneLineParser(
         prog="run_experiment.py",
-        description=__doc__ + "\ngaze strategies:\n" + strategies_help(),
+        description=__doc__ + "\n" + EXIT_CODES_TEXT + "\n" + STUDY_EXIT_CODE_TEXT
+        + "\n\ngaze strategies:\n" + strategies_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--study", required=True, choices=registry.study_names())
     parser.add_argument("--trials", type=bounded(int, 1, MAX_TRIALS),
@@ -197,11 +216,13 @@ def _parser():
     parser.add_argument("--results", type=output_path,
                         help="fig5/map/hand_eye: folder of the small result "
                         "files (default results/<study>)")
-    parser.add_argument("--scenario", type=Path,
+    parser.add_argument("--scenario", type=input_path,
                         default=DEFAULT_SCENARIO_FILE,
                         help="base scenario YAML (default: the paper's)")
-    parser.add_argument("--set", dest="overrides",
-                        help="YAML applied on top of the base scenario")
+    parser.add_argument("--set", dest="overrides", action="append", metavar="YAML",
+                        help="YAML applied on top of the base scenario; "
+                        "repeated, each applies in order and the later "
+                        "--set wins for a field both give")
     parser.add_argument("--retry-failed", action="store_true",
                         help="run again the trials that failed last time")
     parser.add_argument("--no-logs", action="store_true",
@@ -229,7 +250,11 @@ def _arguments(argv):
     _check_workers(parser, args)
     if args.seed < 0:
         parser.error(f"--seed must be non-negative, got {args.seed}")
+    if args.seed + args.trials - 1 > MAX_SEED:
+        parser.error(f"--seed {args.seed} with --trials {args.trials}: the last trial's seed "
+                     f"{args.seed + args.trials - 1} is past 2**63 - 1")
     _refuse_unused_flags(parser, args)
+    _refuse_repeated_values(parser, args)
     for name in ("fovs", "noises"):
         for value in getattr(args, name) or ():
             if not (math.isfinite(value) and value >= 0
@@ -270,6 +295,33 @@ def _refuse_unused_flags(parser, args):
             flag = "--" + name.replace("_", "-")
             parser.error(f"{flag}: the {args.study} study does not use it "
                          f"(only {', '.join(studies_using)})")
+
+
+def _refuse_repeated_values(parser, args):
+    """One line for a value given twice to a flag of several values (it
+    would run its trials once, and be counted twice)."""
+    for name in LIST_FLAGS:
+        values = getattr(args, name) or ()
+        repeated = next((v for i, v in enumerate(values) if v in values[:i]), None)
+        if repeated is not None:
+            shown = f"{repeated:g}" if isinstance(repeated, float) else repeated
+            parser.error(f"--{name.replace('_', '-')}: {shown} is given twice")
+
+
+def _refuse_fields_the_study_sets(args, base):
+    """A ``ScenarioError`` for a --set of a field the study sets per trial
+    (``SET_BY_THE_STUDY``), or a base scenario that is not the camera's
+    particle filter (its rows would be labelled by strategy alone)."""
+    for text in args.overrides or ():
+        given = yaml.safe_load(text)
+        for field, flag in SET_BY_THE_STUDY.items():
+            section, _, name = field.rpartition(".")
+            holder = given.get(section) if section else given
+            if isinstance(holder, dict) and name in holder:
+                raise ScenarioError(f"--set {field}: the study sets it for every trial; use {flag}")
+    if base.perception.mode != "particle_filter":
+        raise ScenarioError(f"--scenario {args.scenario}: perception.mode {base.perception.mode}: the study "
+                            f"sets it for every trial; use {SET_BY_THE_STUDY['perception.mode']}")
 
 
 def _levels(study, values):
@@ -314,12 +366,16 @@ def report_only(args) -> int:
     request = _request(args, study)
     path = study.results_folder(request) / "results.csv"
     try:
-        rows = read_rows(path)
+        rows, damaged = read_rows(path), damaged_lines(path)
     except UnreadableResults as error:
         return _fail(f"--report-only: {path} {error}")
     if not rows:
         return _fail(f"--report-only: no trials in {path}")
     print(f"wrote the result files into {study_runs.rewrite_results(study, request, rows)}")
+    if damaged:
+        print(f"run_experiment.py: note: {damaged} line{'s' if damaged > 1 else ''} of {path} failed "
+              "its check (torn or changed) and are left out of the report; the file is unchanged",
+              file=sys.stderr)
     return 0
 
 
@@ -347,8 +403,10 @@ def _main(argv) -> int:
         return report_only(args)
     try:
         base = LoadScenario(filename=args.scenario, data=args.overrides)
+        _refuse_fields_the_study_sets(args, base)
     except ScenarioError as error:
         return _fail(error)
+    base.random_seed = args.seed   # base_scenario.yaml records the seed that ran
     base_yaml = ScenarioToYaml(base)
     chosen = registry.chosen_studies(args.study)
     try:
@@ -367,11 +425,9 @@ def _main(argv) -> int:
     except ScenarioError as error:
         return _fail(error)
     outputs = {study: _output_folder(study, args) for study in chosen}
-    for output in outputs.values():
-        try:
-            output.mkdir(parents=True, exist_ok=True)
-        except OSError as error:
-            return _fail(f"--output {output}: {error.strerror or error}")
+    error = _check_folders(args, outputs)
+    if error:
+        return _fail(error)
     with contextlib.ExitStack() as locks:
         try:
             for output in dict.fromkeys(outputs.values()):
@@ -383,15 +439,53 @@ def _main(argv) -> int:
         return _run_studies(args, base_yaml, outputs)
 
 
+def _check_folders(args, outputs) -> str | None:
+    """Creates the output and results folders before any trial runs; the
+    one-line error of the first that cannot be made or written (or whose
+    logs/ is a file), else None."""
+    folders = {output: f"--output {output}" for output in outputs.values()}
+    for study in outputs:
+        if study.write_results is not None:
+            folder = study.results_folder(_request(args, study))
+            folders[folder] = f"--results {folder}"
+    for folder, flag in folders.items():
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / ".write_test").write_text("")
+            (folder / ".write_test").unlink()
+        except OSError as error:
+            return f"{flag} cannot be created or written: {error.strerror or error}"
+    for output in outputs.values():
+        if not args.no_logs and (output / "logs").exists() and not (output / "logs").is_dir():
+            return f"--output {output}: logs is a file, not a folder (the trials' event logs go there)"
+    return None
+
+
+def _failed_trials(rows) -> str | None:
+    """One line naming the trials that failed (the first five), None when
+    none did."""
+    failed = [r for r in rows if r["status"] != "ok"]
+    if not failed:
+        return None
+    names = [f"{r['condition']} {r['sensitivity']:g}{' ' + r['level'] if r['level'] else ''} seed {r['seed']}"
+             for r in failed[:5]]
+    more = f" and {len(failed) - 5} more" if len(failed) > 5 else ""
+    return (f"{len(failed)} of {len(rows)} trials failed: {', '.join(names)}{more} (their errors are in "
+            "results.csv; the others are kept, and --retry-failed runs these again)")
+
+
 def _run_studies(args, base_yaml, outputs) -> int:
     """Runs each study into its folder; prints the reports."""
-    reports, all_failed = [], []
+    reports, failures = [], []
     try:
         for study, output in outputs.items():
             report, rows = study_runs.run_study(study, _request(args, study), _settings(args), base_yaml, output)
             reports.append(report)
-            if rows and not any(r["status"] == "ok" for r in rows):
-                all_failed.append(study.name)
+            failed = _failed_trials(rows)
+            if failed:
+                failures.append(f"{study.name}: {failed}")
+    except BrokenPipeError:
+        raise   # stdout closed: run_main's one line, not the scheduler's
     except ConnectionError as error:
         return _fail(f"--scheduler: {error}")
     except KeyboardInterrupt:
@@ -400,10 +494,9 @@ def _run_studies(args, base_yaml, outputs) -> int:
         return EXIT_INTERRUPTED
     print()
     print("\n\n".join(reports))
-    if all_failed:
-        print(f"error: every trial failed in {', '.join(all_failed)} (see "
-              "summary.md)", file=sys.stderr)
-        return EXIT_ALL_FAILED
+    if failures:
+        print(f"run_experiment.py: error: {'; '.join(failures)}", file=sys.stderr)
+        return EXIT_TRIAL_FAILED
     return 0
 
 

@@ -15,23 +15,25 @@ and exit code 2, before anything is simulated: beyond each field's range,
 the task palm-down (IK) and that the diagram builds and takes its first
 update.
 
-Exit codes: 0 done; 2 a bad argument or scenario value (one line); 3 an
-internal error (a bug: a traceback, then one line); 4 an output could not
-be written (a full disk: one line, no half-written file left); 130 stopped
-by Ctrl-C.
+Repeated --set texts apply in order, each on top of the ones before: the
+later --set wins for a field both give. The output folder is locked while a
+trial writes it: a second simulate.py (or a study) started there meanwhile
+is refused (exit code 2). With the replay on, a trial's memory grows with
+its length; one that would outgrow the machine is refused up front.
 """
 
 import argparse
+import contextlib
 import logging
 import math
 import sys
 import time
 from pathlib import Path
 
-from gazedrake.command_line import EXIT_USAGE, OneLineParser, output_path, run_main
+from gazedrake.command_line import EXIT_CODES_TEXT, EXIT_USAGE, OneLineParser, input_path, output_path, run_main
 from gazedrake.decision.strategies import strategies_help, strategy_names
 from gazedrake.experiment import hand_eye
-from gazedrake.output_files import write_whole
+from gazedrake.output_files import FolderLock, FolderLocked, write_whole
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     MAX_TRIAL_SECONDS,
@@ -40,16 +42,26 @@ from gazedrake.scenario import (
     ScenarioToYaml,
     ValidateScenario,
 )
+from gazedrake.scenario.validation import available_memory_mb, cut_text
 from gazedrake.task_model import SIDES
+
+OUTPUT_FILES = ("trial_log.jsonl", "replay.html", "diagram.svg")
+"""What a trial writes into its output folder."""
+
+REPLAY_MB_PER_SIMULATED_SECOND = 1.6
+"""How fast the Meshcat recording behind the replay grows (MB per simulated
+second, peak RSS of --duration 120 against 30, with the replay and
+without, the default scenario): the recording keeps every keyframe in
+memory until the trial ends."""
 
 
 def _arguments(argv):
     parser = OneLineParser(prog="simulate.py",
                            description=__doc__.splitlines()[0],
-                           epilog=__doc__.split("\n\n")[-1].strip()
+                           epilog=__doc__.split("\n\n")[-1].strip() + "\n\n" + EXIT_CODES_TEXT
                            + "\n\ngaze strategies:\n" + strategies_help(),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--scenario", type=Path,
+    parser.add_argument("--scenario", type=input_path,
                         default=DEFAULT_SCENARIO_FILE,
                         help="scenario YAML (default: the paper's set-up)")
     parser.add_argument("--duration", type=float,
@@ -61,9 +73,11 @@ def _arguments(argv):
                         "(default: the scenario's, reward)")
     parser.add_argument("--output", type=output_path, default=Path("out/trial"),
                         help="output folder (default: out/trial)")
-    parser.add_argument("--set", dest="overrides", default=None,
+    parser.add_argument("--set", dest="overrides", action="append", metavar="YAML",
                         help="YAML applied on top of the scenario, e.g. "
-                        "'task: {grasp_sensitivity: 0.02}'")
+                        "'task: {grasp_sensitivity: 0.02}'; repeated, each "
+                        "applies in order and the later --set wins for a "
+                        "field both give")
     parser.add_argument("--meshcat", action="store_true",
                         help="print the Meshcat URL, show the trial live "
                         "there and keep the view open at the end (needs a "
@@ -97,27 +111,43 @@ def _scenario(args):
 
 
 def _check_output(folder: Path):
-    """Creates the output folder; one-line errors when it cannot be."""
-    if folder.exists() and not folder.is_dir():
-        raise ScenarioError(f"--output {folder} is a file, not a folder")
+    """Creates the output folder; one-line errors when it cannot be, or when
+    a file the trial writes is a folder there (found before the trial runs,
+    not after)."""
+    shown = cut_text(str(folder), 120)
     try:
+        if folder.exists() and not folder.is_dir():
+            raise ScenarioError(f"--output {shown} is a file, not a folder")
         folder.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ScenarioError(f"--output {folder} cannot be created: "
-                            f"{error.strerror}") from error
-    probe = folder / ".write_test"
-    try:
+        probe = folder / ".write_test"
         probe.write_text("")
         probe.unlink()
     except OSError as error:
-        raise ScenarioError(f"--output {folder} is not writable: "
-                            f"{error.strerror}") from error
+        raise ScenarioError(f"--output {shown} cannot be created or written: "
+                            f"{error.strerror or error}") from error
+    for name in OUTPUT_FILES:
+        if (folder / name).is_dir():
+            raise ScenarioError(f"--output {shown}: {name} is a folder, where the trial writes a file")
 
 
-def _check_arguments(args):
+def _check_arguments(args, scenario):
     if args.meshcat and not sys.stdin.isatty():
         raise ScenarioError("--meshcat keeps the view open until Enter is "
                             "pressed: it needs a terminal on stdin")
+    if not args.no_replay:
+        _check_replay_memory(scenario.task.seconds_per_trial)
+
+
+def _check_replay_memory(seconds: float):
+    """Refuses a replay whose recording would outgrow the memory available,
+    with the arithmetic (``REPLAY_MB_PER_SIMULATED_SECOND``)."""
+    needed, available = REPLAY_MB_PER_SIMULATED_SECOND * seconds, available_memory_mb()
+    if available is not None and needed > available:
+        raise ScenarioError(
+            f"--duration {seconds:g} s with the replay: its recording grows about "
+            f"{REPLAY_MB_PER_SIMULATED_SECOND:g} MB per simulated second, x {seconds:g} s = "
+            f"{needed / 1024:.1f} GB, more than the {available / 1024:.1f} GB available; "
+            "add --no-replay or shorten --duration")
 
 
 def _look_bases(log) -> str:
@@ -207,7 +237,7 @@ def _main(argv) -> int:
     args = _arguments(argv)
     try:
         scenario = _scenario(args)
-        _check_arguments(args)
+        _check_arguments(args, scenario)
         _check_output(args.output)
         if args.check:
             from gazedrake.trial import CheckScenarioRuns
@@ -215,11 +245,29 @@ def _main(argv) -> int:
             print("scenario and arguments are valid; the diagram builds and "
                   "takes its first update")
             return 0
-        _run(args, scenario)
+        with _locked(args.output):
+            _run(args, scenario)
     except ScenarioError as error:
         print(f"simulate.py: error: {error}", file=sys.stderr)
         return EXIT_USAGE
     return 0
+
+
+@contextlib.contextmanager
+def _locked(folder):
+    """Holds the output folder's lock (``FolderLock``, as a study does); a
+    folder in use is a ``ScenarioError`` (exit code 2), before the trial
+    runs."""
+    lock = FolderLock(folder)
+    try:
+        lock.__enter__()
+    except FolderLocked as error:
+        raise ScenarioError(f"--output {error}: another trial or study is writing there; wait "
+                            "for it to end or choose another --output") from error
+    try:
+        yield
+    finally:
+        lock.__exit__(None, None, None)
 
 
 if __name__ == "__main__":

@@ -76,7 +76,7 @@ SCENARIO_REFUSED = [
     ("perception: {unseen_interval: 1.0e-6}", "perception.unseen_interval"),
     ("workspace: {min_object_spacing: 0.01}", "workspace.min_object_spacing"),
     ("table: {centre_xy: [5.0, 0.0]}", "table.centre_xy must be in [-1, 1] m"),
-    ("perception: {n_particles: 2000000}", "perception.n_particles must be in [1, 1,000,000]"),
+    ("perception: {n_particles: 2000000}", "perception.n_particles must be in [10, 1,000,000]"),
 ]
 
 REFUSED = [

@@ -31,6 +31,7 @@ last image taken before each foveated it. Pure Python and numpy: no Drake.
 
 import gzip
 import json
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -70,18 +71,50 @@ def read_trial_events(path) -> list[dict]:
     header line, the events, a summary line), gzipped or not. The one place
     that knows the log format."""
     path = Path(path)
-    opener = gzip.open if path.suffix == ".gz" else open
-    with opener(path, "rt") as stream:
-        text = stream.read()
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError:   # JSON lines
-        data = [json.loads(line) for line in text.splitlines()
-                if line.strip()]
+    data = _log_data(path, _log_text(path))
     if isinstance(data, dict):   # an object of events, or one line
         data = data.get("events", [data])
+    if not isinstance(data, list) or not all(isinstance(e, dict) for e in data):
+        raise DamagedLog(f"{path.name} holds no list of events")
     return [e for e in data if e.get("event") not in
             (None, *LOG_FRAME_KINDS)]
+
+
+class DamagedLog(ValueError):
+    """A trial log that cannot be read: empty, cut short, not JSON. The
+    message names the file and what is wrong."""
+
+
+def _log_text(path: Path) -> str:
+    """The text of a log, gunzipped when it ends in .gz; ``DamagedLog``
+    for an empty file, a gzip stream cut short or bytes that are not
+    UTF-8."""
+    if path.stat().st_size == 0:
+        raise DamagedLog(f"{path.name} is empty")
+    opener = gzip.open if path.suffix == ".gz" else open
+    try:
+        with opener(path, "rt", encoding="utf-8") as stream:
+            return stream.read()
+    except (EOFError, OSError, zlib.error) as error:
+        raise DamagedLog(f"{path.name} is not whole gzip (cut short?): {error}") from error
+    except UnicodeDecodeError as error:
+        raise DamagedLog(f"{path.name} is not UTF-8 text") from error
+
+
+def _log_data(path: Path, text: str):
+    """The JSON of a log: one object, or JSON lines; ``DamagedLog`` naming
+    the first line that is not JSON."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:   # JSON lines
+        pass
+    data = []
+    for number, line in enumerate(text.splitlines(), 1):
+        try:
+            data.extend([json.loads(line)] if line.strip() else [])
+        except json.JSONDecodeError as error:
+            raise DamagedLog(f"{path.name} is not JSON (line {number}: {error.msg})") from error
+    return data
 
 
 LOG_FRAME_KINDS = ("header", "summary")
@@ -97,7 +130,11 @@ def logged_trials(rows, log_dir):
         path = Path(log_dir) / f"{row['spec_id']}.json.gz"
         if row["status"] == "ok" and path.exists():
             label = ", ".join(p for p in (row["level"], row["condition"], f"{row['sensitivity'] * 100:g} cm") if p)
-            yield row, read_trial_events(path), label
+            try:
+                events = read_trial_events(path)
+            except DamagedLog:   # named and counted by the hand-eye summary (``studies.trial_reaches``)
+                continue
+            yield row, events, label
 
 
 def fixations_seen(events, end_time=None) -> list[dict]:

@@ -2,11 +2,14 @@
 trials finish, safe against a row torn by a crash.
 
 Every row ends with a ``row_check`` column, the CRC-32 of the row's other
-cells. A row whose cell count or check does not match (a write cut short
-by a killed process or a full disk) is not a finished trial: it is left
-out when the file is read, so its spec runs again, and the file is
-rewritten without it before anything is appended, so that it stays
-readable.
+cells in the order of ``COLUMNS``. Cells are read by the header's names,
+so a file whose columns were reordered (a spreadsheet's) reads whole. A
+line whose cell count or check does not match, or that holds a NUL byte
+(a write cut short by a killed process or a full disk, a cell changed by
+hand) is not a finished trial: it is left out when the file is read, so
+its spec runs again, and before anything is appended the file is copied
+whole to ``results.csv.damaged`` (then ``-2``, ...) and rewritten without
+those lines, with a one-line note saying so: nothing is deleted.
 
 A file that is not a results CSV at all (another header, bytes that are not
 text, a folder in its place) is ``UnreadableResults``; a study sets it aside
@@ -14,13 +17,14 @@ under a new name (``set_aside_unreadable``) and starts clean.
 """
 
 import csv
+import dataclasses as dc
 import io
 import os
 import zlib
 from pathlib import Path
 
 from gazedrake.experiment.specs import SPEC_FIELDS
-from gazedrake.output_files import append_whole, whole_file
+from gazedrake.output_files import append_whole, whole_file, write_whole
 
 RESULT_FIELDS = (
     "spec_id", "status", "error", "wall_time", "objects_placed",
@@ -77,8 +81,6 @@ def _text(path: Path) -> str:
             text = stream.read()
     except UnicodeDecodeError:
         raise UnreadableResults("is not a text file") from None
-    if "\x00" in text:
-        raise UnreadableResults("is not a text file")
     return text
 
 
@@ -94,24 +96,48 @@ def _records(text: str) -> list[list[str]]:
     return records
 
 
-def _scan(path: Path) -> tuple[list[dict], bool]:
-    """The intact rows of ``path`` (as text) and whether the file holds
-    anything else (torn rows, an older header, no final newline). Raises
+@dc.dataclass
+class _Scan:
+    """What a results file holds: its intact rows, how many of its lines
+    failed their check, and whether it must be rewritten before appending
+    (damaged lines, another column order or an older header, no final
+    newline)."""
+
+    rows: list = dc.field(default_factory=list)
+    damaged: int = 0
+    rewrite: bool = False
+
+
+def _scan(path: Path) -> _Scan:
+    """Reads ``path`` (see the module docstring). Raises
     ``UnreadableResults`` for a file that is no results CSV."""
     if not path.exists() or (path.is_file() and path.stat().st_size == 0):
-        return [], False
+        return _Scan()
     text = _text(path)
-    records = _records(text)
+    lines = text.splitlines(keepends=True)
+    clean = [line for line in lines if "\x00" not in line]
+    records = _records("".join(clean))
     header, body = (records[0], records[1:]) if records else ([], [])
-    checked = bool(header) and header[-1] == CHECK_FIELD
-    rows, damaged = [], header != list(COLUMNS) or not text.endswith("\n")
+    order = [header.index(name) for name in COLUMNS] if set(header) == set(COLUMNS) else None
+    scan = _Scan(damaged=len(lines) - len(clean))
     for cells in body:
-        if len(cells) != len(header) or (
-                checked and _check(cells[:-1]) != cells[-1]):
-            damaged = True
+        if len(cells) != len(header) or (order is not None and _check(
+                [cells[i] for i in order[:-1]]) != cells[order[-1]]):
+            scan.damaged += 1
             continue
-        rows.append(dict(zip(header, cells)))
-    return rows, damaged
+        scan.rows.append(dict(zip(header, cells)))
+    scan.rewrite = bool(scan.damaged) or header != list(COLUMNS) or not text.endswith("\n")
+    return scan
+
+
+def _free_name(path: Path, suffix: str) -> Path:
+    """The first of ``<name>.<suffix>``, ``<name>.<suffix>-2``, ... beside
+    ``path`` that does not exist."""
+    target, number = path.with_name(f"{path.name}.{suffix}"), 1
+    while target.exists():
+        number += 1
+        target = path.with_name(f"{path.name}.{suffix}-{number}")
+    return target
 
 
 def set_aside_unreadable(path) -> str | None:
@@ -124,19 +150,22 @@ def set_aside_unreadable(path) -> str | None:
         return None
     except UnreadableResults as error:
         reason = str(error)
-    target, number = path.with_name(path.name + ".unreadable"), 1
-    while target.exists():
-        number += 1
-        target = path.with_name(f"{path.name}.unreadable-{number}")
+    target = _free_name(path, "unreadable")
     os.replace(path, target)
     return (f"{path} {reason}: moved it to {target.name} and started a new "
             "results file")
 
 
+def damaged_lines(path) -> int:
+    """How many lines of a results CSV failed their check (torn, changed,
+    a NUL byte): the lines ``read_rows`` leaves out."""
+    return _scan(Path(path)).damaged
+
+
 def read_rows(path) -> list[dict]:
     """The intact rows of a results CSV, numbers as numbers (None: empty).
     Torn rows are left out (see the module docstring)."""
-    return [_typed(row) for row in _scan(Path(path))[0]]
+    return [_typed(row) for row in _scan(Path(path)).rows]
 
 
 def _typed(row: dict) -> dict:
@@ -164,11 +193,27 @@ def _rewrite(path: Path, rows) -> None:
             stream.write(_line(_cells(row)))
 
 
-def drop_failed(path) -> None:
-    """Removes the error rows (and any torn row) so those specs run
-    again."""
+def _keep_damaged(path: Path, damaged: int) -> str | None:
+    """Copies ``path`` whole to ``<name>.damaged[-N]`` when ``damaged`` of
+    its lines failed their check, before a rewrite leaves them out; the
+    one-line note saying so (None when none did)."""
+    if not damaged:
+        return None
+    backup = _free_name(path, "damaged")
+    write_whole(backup, path.read_bytes())
+    many = damaged > 1
+    return (f"{damaged} line{'s' if many else ''} of {path.name} failed {'their' if many else 'its'} check "
+            f"(torn, changed or a NUL byte): the file as it was is kept as {backup.name}, and "
+            f"{'those trials run' if many else 'that trial runs'} again")
+
+
+def drop_failed(path) -> str | None:
+    """Removes the error rows so those specs run again; a damaged line is
+    kept aside first (``_keep_damaged``, whose note it returns)."""
     path = Path(path)
+    note = _keep_damaged(path, _scan(path).damaged)
     _rewrite(path, [r for r in read_rows(path) if r["status"] == "ok"])
+    return note
 
 
 class ResultsFile:
@@ -180,11 +225,13 @@ class ResultsFile:
     def __init__(self, path):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        rows, damaged = _scan(self.path)
-        if damaged or not self.path.exists() or \
+        scan = _scan(self.path)
+        self.note = _keep_damaged(self.path, scan.damaged)
+        if scan.rewrite or not self.path.exists() or \
                 self.path.stat().st_size == 0:
-            _rewrite(self.path, [_typed(r) for r in rows])
+            _rewrite(self.path, [_typed(r) for r in scan.rows])
         self._stream = self.path.open("a", newline="")
+
 
     def write(self, row: dict) -> None:
         append_whole(self._stream, _line(_cells(row)))

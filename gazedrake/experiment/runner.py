@@ -69,9 +69,13 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
         if note:
             print(note, file=sys.stderr, flush=True)
         if retry_failed and Path(csv_path).exists():
-            drop_failed(csv_path)
+            note = drop_failed(csv_path)
+            if note:
+                print(note, file=sys.stderr, flush=True)
         results = {row["spec_id"]: row for row in read_rows(csv_path)}
         sink = ResultsFile(csv_path)
+        if sink.note:
+            print(sink.note, file=sys.stderr, flush=True)
     todo = {key: spec for key, spec in zip(keys, specs)
             if key not in results}
     bar = tqdm(total=len(todo), unit="trial", disable=not progress,

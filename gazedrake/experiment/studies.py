@@ -92,7 +92,7 @@ def shared_trials_text(rows) -> str:
         "both." for (ran, level), conditions in sorted(shared.items()))
 
 
-def write_fig5(rows, folder: Path, title: str) -> list[Path]:
+def write_fig5(rows, folder: Path, title: str, trial_csv: bool = True) -> list[Path]:
     """summary.md (the study's tables, per decision-time condition, with
     every condition charged nothing reported under every level that
     charges it nothing), one Fig. 5-style figure per decision-time
@@ -114,7 +114,8 @@ def write_fig5(rows, folder: Path, title: str) -> list[Path]:
                              notes=shared_trials_text(reported))
     report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
     write_whole(folder / "summary.md", report + "\n")
-    write_trial_csv(rows, folder / "results.csv")
+    if trial_csv:   # not by a report of the file itself (--report-only)
+        write_trial_csv(rows, folder / "results.csv")
     return figures
 
 
@@ -156,7 +157,8 @@ def markdown_goal_choice(rows) -> str:
         markdown_paired_tests(tests), ""])
 
 
-def write_goals(rows, folder: Path, title: str, log_dir: Path | None = None) -> list[Path]:
+def write_goals(rows, folder: Path, title: str, log_dir: Path | None = None,
+                trial_csv: bool = True) -> list[Path]:
     """summary.md (the strategies compared under each task of the goals
     study, then value against nearest goals per strategy and, with the
     trial logs in ``log_dir``, how often value changed the goal and the
@@ -181,7 +183,8 @@ def write_goals(rows, folder: Path, title: str, log_dir: Path | None = None) -> 
     parts.append("\n".join(f"![{p.stem}]({p.name})" for p in figures))
     report = "\n".join(parts)
     write_whole(folder / "summary.md", report + "\n")
-    write_trial_csv(rows, folder / "results.csv")
+    if trial_csv:   # not by a report of the file itself (--report-only)
+        write_trial_csv(rows, folder / "results.csv")
     return figures
 
 
@@ -209,7 +212,8 @@ def markdown_map(cells) -> str:
              c["baseline"]))])
 
 
-def write_map(rows, folder: Path, title: str, log_dir: Path | None = None) -> Path | None:
+def write_map(rows, folder: Path, title: str, log_dir: Path | None = None,
+              trial_csv: bool = True) -> Path | None:
     """summary.md (cells table, then the per-condition tables, then, with
     the trial logs in ``log_dir``, the stalled arms per condition),
     map.png (a heatmap per noise level and baseline), results.csv."""
@@ -234,7 +238,8 @@ def write_map(rows, folder: Path, title: str, log_dir: Path | None = None) -> Pa
     if stalled:
         parts += ["", markdown_stalls(stalled)]
     write_whole(folder / "summary.md", "\n".join(parts) + "\n")
-    write_trial_csv(rows, folder / "results.csv")
+    if trial_csv:   # not by a report of the file itself (--report-only)
+        write_trial_csv(rows, folder / "results.csv")
     return figure
 
 
@@ -249,15 +254,21 @@ def trial_reaches(rows, log_dir: Path,
                   radius_px=hand_eye.FOVEAL_RADIUS_PX):
     """Every reach of every good trial whose log is in ``log_dir``, each
     record with its trial's spec id, condition, sensitivity, level and
-    seed; the number of good trials without a log; and, by spec id, each
-    logged trial's ``hand_eye.look_bases``."""
-    reaches, missing, bases = [], 0, {}
+    seed; the number of good trials without a log; by spec id, each
+    logged trial's ``hand_eye.look_bases``; and what is wrong with each
+    log that cannot be read (``hand_eye.DamagedLog``, naming the file),
+    which is left out."""
+    reaches, missing, bases, damaged = [], 0, {}, []
     for row in ok_rows(rows):
         path = Path(log_dir) / f"{row['spec_id']}.json.gz"
         if not path.exists():
             missing += 1
             continue
-        events = hand_eye.read_trial_events(path)
+        try:
+            events = hand_eye.read_trial_events(path)
+        except hand_eye.DamagedLog as error:
+            damaged.append(str(error))
+            continue
         bases[row["spec_id"]] = hand_eye.look_bases(
             e.get("values") or {} for e in events if e["event"] == "decision")
         for reach in hand_eye.reach_timings(events, radius_px,
@@ -265,7 +276,7 @@ def trial_reaches(rows, log_dir: Path,
             reaches.append({**{k: row[k] for k in (
                 "spec_id", "condition", "strategy", "sensitivity", "level",
                 "seed")}, **reach})
-    return reaches, missing, bases
+    return reaches, missing, bases, damaged
 
 
 def _bases_by_condition(reported, level, bases) -> dict:
@@ -290,7 +301,7 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
     and sensitivity, why the value-based strategies chose their looks
     (``hand_eye.markdown_look_bases``)."""
     folder.mkdir(parents=True, exist_ok=True)
-    ran, missing, bases = trial_reaches(rows, log_dir, radius_px)
+    ran, missing, bases, damaged = trial_reaches(rows, log_dir, radius_px)
     reported = with_uncharged_copies(rows)
     copies = {}
     for row in reported:
@@ -299,9 +310,10 @@ def write_hand_eye(rows, log_dir: Path, folder: Path, title: str,
     reaches = ran + [{**r, "level": level} for r in ran
                      for level in copies.get(r["spec_id"], ())]
     parts = [f"# {title}", "",
-             f"{len(ran)} reaches from {len(ok_rows(rows)) - missing} "
-             f"trial logs ({missing} good trials had no log). "
-             + shared_trials_text(reported), ""]
+             f"{len(ran)} reaches from {len(ok_rows(rows)) - missing - len(damaged)} "
+             f"trial logs ({missing} good trials had no log"
+             + (f"; {len(damaged)} logs are damaged and left out: {'; '.join(damaged)}" if damaged else "")
+             + "). " + shared_trials_text(reported), ""]
     figures = []
     for level in _levels(reported):
         at_level = [r for r in reaches if r["level"] == level]

@@ -184,9 +184,10 @@ def _length(request: StudyRequest, trials: int) -> str:
     return f"{trials} trials of {request.duration:g} s per condition"
 
 
-def _fig5_results(rows, request, _output, trials) -> Path:
+def _fig5_results(rows, request, output, trials) -> Path:
     folder = study("fig5").results_folder(request)
-    studies.write_fig5(rows, folder, f"Objects correctly placed ({_length(request, trials)})")
+    studies.write_fig5(rows, folder, f"Objects correctly placed ({_length(request, trials)})",
+                       trial_csv=output is not None)
     return folder
 
 
@@ -194,14 +195,14 @@ def _map_results(rows, request, output, trials) -> Path:
     folder = study("map").results_folder(request)
     studies.write_map(rows, folder, f"Where reward-based gaze helps ({_length(request, trials)}, "
                       f"{request.detector or study_specs.MAP_DETECTOR} detector)",
-                      log_dir=output / "logs" if output is not None else None)
+                      log_dir=output / "logs" if output is not None else None, trial_csv=output is not None)
     return folder
 
 
 def _goals_results(rows, request, output, trials) -> Path:
     folder = study("goals").results_folder(request)
     studies.write_goals(rows, folder, f"Arms that choose among goals ({_length(request, trials)})",
-                        log_dir=output / "logs" if output is not None else None)
+                        log_dir=output / "logs" if output is not None else None, trial_csv=output is not None)
     return folder
 
 

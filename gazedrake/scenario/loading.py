@@ -23,19 +23,32 @@ from gazedrake.scenario.validation import ValidateScenario, cut_text, one_line, 
 
 
 def LoadScenario(*, filename=None, data=None, check_files=True) -> Scenario:
-    """Loads a scenario from a YAML file and/or string (the string applies
-    on top of the file), validates it, and raises ``ScenarioError`` with a
-    one-line message that names the field on any problem."""
-    if data and len(data) > MAX_SCENARIO_BYTES:
-        raise ScenarioError(f"override is larger than "
-                            f"{MAX_SCENARIO_BYTES >> 20} MB")
+    """Loads a scenario from a YAML file and/or strings (``data``: one text
+    or a list of them, each applied on top of the file and of the texts
+    before it, so a later text wins per field), validates it, and raises
+    ``ScenarioError`` with a one-line message that names the field on any
+    problem."""
     sources = [(str(filename), _read_scenario_file(filename))] \
         if filename else []
-    sources += [("override", data)] if data else []
+    sources += _override_sources(data)
     scenario = Scenario()
     for label, text in sources:
         scenario = _load_text(text, label, scenario)
     return ValidateScenario(scenario, check_files=check_files)
+
+
+def _override_sources(data) -> list[tuple[str, str]]:
+    """(label, text) of each override text in order: "override" for a single
+    one, "override N" (from 1) for one of several. Every text is checked,
+    an empty one too (``_check_shape`` refuses it)."""
+    texts = [] if data is None else [data] if isinstance(data, str) else list(data)
+    for text in texts:
+        if len(text) > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"override is larger than "
+                                f"{MAX_SCENARIO_BYTES >> 20} MB")
+    if len(texts) == 1:
+        return [("override", texts[0])]
+    return [(f"override {number}", text) for number, text in enumerate(texts, 1)]
 
 
 def _load_text(text: str, label: str, defaults: Scenario) -> Scenario:
@@ -111,6 +124,11 @@ _PLAIN_TAG = re.compile(r"^!\w+$|^tag:yaml\.org,2002:(str|int|float|bool|"
                         r"null|map|seq)$")
 """The tags a scenario may carry: Drake's variant tags (``!FovDegrees``)
 and YAML's plain types (``!!str``); not ``!!python/...`` or ``!!merge``."""
+
+
+_FIELD_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+"""How every field of the schema (and of Drake's structs in it) is
+spelled."""
 
 
 @dc.dataclass
@@ -197,6 +215,11 @@ class _YamlShape:
         if event.value == "<<" and event.implicit[0]:
             self._fail(line, "merge key << is not supported: write the "
                        "fields out")
+        if not _FIELD_NAME.match(event.value):
+            self._fail(line, f"key {short_repr(event.value)} is not a field "
+                       "name (a letter, then letters, digits or "
+                       "underscores); Drake's loader would ignore one "
+                       "that starts with _")
         if event.value in mapping.keys:
             self._fail(line, f"duplicate key {short_repr(event.value)}")
         mapping.keys.add(event.value)
@@ -288,6 +311,32 @@ def _unwrap(kind, value):
     return options[0] if len(options) == 1 else None
 
 
+def _check_kind(name, field_type, value):
+    """Names a value of the wrong kind for a section or a variant field:
+    null for a section, a tag on a field of one kind, an untagged or
+    unknown tag for a variant (``camera.focal``)."""
+    members = typing.get_args(field_type) if typing.get_origin(field_type) in (
+        typing.Union, types.UnionType) else ()
+    tag = value.get("_tag") if isinstance(value, dict) else None
+    if value is None and _schema_fields(field_type) is not None:
+        raise ScenarioError(f"{name} must be a mapping of its fields, got None")
+    if not members:
+        if tag is not None:
+            raise ScenarioError(f"{name}: tag {cut_text(tag)} names a kind of "
+                                f"value, and {name} has only one kind (tags "
+                                "are for fields such as camera.focal)")
+        return
+    names = [m.__name__ for m in members if m is not type(None)]
+    if len(names) < 2 or (value is None and type(None) in members):
+        return
+    if tag is None:
+        raise ScenarioError(f"{name} must be a mapping with its tag, one of "
+                            f"!{', !'.join(names)}, got {short_repr(value)}")
+    if _unwrap(field_type, value) is None:
+        raise ScenarioError(f"{name}: tag {cut_text(tag)} is none of "
+                            f"!{', !'.join(names)}")
+
+
 def _check_fields(raw, schema, path):
     """Names the first unknown key or wrongly typed value of ``raw`` (as
     Drake's ``yaml_load_data`` reads it) against the ``schema`` class,
@@ -301,12 +350,9 @@ def _check_fields(raw, schema, path):
         if key == "_tag":
             continue
         if key not in fields:
-            raise ScenarioError(f"unknown field {cut_text(name, 80)}")
+            raise ScenarioError(f"unknown field {cut_text(str(name), 80)}")
+        _check_kind(name, fields[key], value)
         kind = _unwrap(fields[key], value)
-        if kind is None and isinstance(value, dict) and "_tag" in value:
-            members = [m.__name__ for m in typing.get_args(fields[key])]
-            raise ScenarioError(f"{name}: tag {cut_text(value['_tag'])} is "
-                                f"none of !{', !'.join(members)}")
         if value is None or kind is None:
             continue
         if _schema_fields(kind) is not None and kind is not Transform:

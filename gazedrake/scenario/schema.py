@@ -293,9 +293,10 @@ class PerceptionConfig:
     Range 0 to 1: a fraction."""
 
     n_particles: int = dc.field(default=500,
-                                metadata=physical_range(1, 1_000_000, ""))
-    """Particles per entity. Range 1 to a million; the memory a trial would
-    need is checked as well (``estimated_memory_mb``)."""
+                                metadata=physical_range(10, 1_000_000, ""))
+    """Particles per entity. Range 10 to a million: fewer cannot hold a
+    belief's mean and covariance through resampling; the memory a trial
+    would need is checked as well (``estimated_memory_mb``)."""
 
     diffusion_std: float = dc.field(default=0.01,
                                     metadata=physical_range(0.0, 0.05, "m"))

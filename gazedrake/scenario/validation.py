@@ -19,6 +19,7 @@ from gazedrake.decision.decision_time import DECISION_TIME_MODES
 from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.perception.detectors import detector_names
 from gazedrake.perception.observation_model import read_learnt_setting
+from gazedrake.scenario.learnt_files import LearntFileError, check_observation_model_file, check_policy_file
 from gazedrake.scenario.schema import (
     PERCEPTION_MODES,
     POLICY_NAMES,
@@ -32,6 +33,11 @@ from gazedrake.scenario.schema import (
 
 MAX_CAMERA_SIDE = 4096
 """The widest and tallest camera image accepted (pixels)."""
+
+MIN_CAMERA_SIDE = 32
+"""The narrowest and lowest camera image accepted (pixels): an object
+4 cm across at the table's far edge is then about 2 pixels at the default
+field of view; in a smaller image the detector sees no blob."""
 
 BASE_MEMORY_MB = 320.0
 
@@ -153,7 +159,12 @@ def _check_workspace(scenario):
     _check_on_table("workspace.container_xy", workspace.container_xy, bounds)
     _check_on_table("workspace.rest_xy", workspace.rest_xy, bounds)
     _check_container_place(workspace)
+    _check_rest_place(workspace)
     diagonal = np.hypot(np.ptp(workspace.spawn_x), np.ptp(workspace.spawn_y))
+    if diagonal < 2 * OBJECT_RADIUS:
+        raise ScenarioError(
+            f"workspace.spawn_x/spawn_y: the spawn region's diagonal {diagonal:.3g} m is shorter than "
+            f"an object's diameter ({2 * OBJECT_RADIUS:g} m): no two objects fit in it side by side")
     _check_between("workspace.min_object_spacing",
                    workspace.min_object_spacing, 2 * OBJECT_RADIUS,
                    round(diagonal, 4), " m (from an object's diameter to the "
@@ -183,10 +194,44 @@ def _check_container_place(workspace):
                 "objects would spawn in it")
 
 
+def _check_rest_place(workspace):
+    """The resting hand waits beside its container, not over it (where the
+    arm would hide the container from the eye and stand in the way of
+    every release)."""
+    from gazedrake.world.scene_models import CONTAINER_SIZE
+    offset = np.abs(np.subtract(workspace.rest_xy, workspace.container_xy))
+    if np.all(offset < np.asarray(CONTAINER_SIZE[:2]) / 2):
+        raise ScenarioError(
+            f"workspace.rest_xy {list(workspace.rest_xy)}: the resting hand would stand over the container "
+            f"(workspace.container_xy {list(workspace.container_xy)}), hiding it; put it beside the container")
+
+
+def spawn_region_capacity(workspace) -> int:
+    """An upper bound on the objects one spawn region holds at once: points
+    ``min_object_spacing`` apart, each the centre of a disc of half that
+    radius inside the region grown by it, at most as dense as the
+    hexagonal packing (2 / (sqrt(3) s^2) discs per square metre)."""
+    spacing = max(workspace.min_object_spacing, 1e-3)
+    area = (np.ptp(workspace.spawn_x) + spacing) * (np.ptp(workspace.spawn_y) + spacing)
+    return int(area * 2 / (np.sqrt(3) * spacing**2))
+
+
+def _check_initial_objects(scenario):
+    """The initial objects fit in the spawn regions of the working arms
+    (the others would be skipped at once, a task other than declared)."""
+    regions = len(scenario.task.working_arms)
+    room = regions * spawn_region_capacity(scenario.workspace)
+    if scenario.task.initial_objects > room:
+        raise ScenarioError(
+            f"task.initial_objects {scenario.task.initial_objects}: the {regions} spawn region"
+            f"{'s' if regions > 1 else ''} hold at most {room} objects "
+            f"{scenario.workspace.min_object_spacing:g} m apart (workspace.min_object_spacing)")
+
+
 def _check_camera(camera):
     for name in ("width", "height"):
-        if not 0 < getattr(camera, name) <= MAX_CAMERA_SIDE:
-            raise ScenarioError(f"camera.{name} must be in [1, {MAX_CAMERA_SIDE}], got "
+        if not MIN_CAMERA_SIDE <= getattr(camera, name) <= MAX_CAMERA_SIDE:
+            raise ScenarioError(f"camera.{name} must be in [{MIN_CAMERA_SIDE}, {MAX_CAMERA_SIDE}] pixels, got "
                                 f"{getattr(camera, name)}")
     if not isinstance(camera.focal, CameraConfig.FovDegrees):
         raise ScenarioError("camera.focal must be !FovDegrees (the gaze "
@@ -210,7 +255,14 @@ def _check_camera(camera):
             f"camera.z_near {camera.z_near:g} and camera.z_far "
             f"{camera.z_far:g} m must lie within the clipping planes "
             f"({camera.clipping_near:g} to {camera.clipping_far:g} m)")
-    _check_positive("camera.fps", camera.fps)
+    _check_between("camera.fps", camera.fps, *CAMERA_FPS_RANGE, " Hz")
+
+
+CAMERA_FPS_RANGE = (0.1, 1000.0)
+"""``camera.fps`` (Hz): Drake publishes the sensor's images every 1 / fps
+seconds of the simulator clock; slower than one image in 10 s the event
+clock's steps stand for none, faster than 1 kHz a trial's steps are all
+renders."""
 
 
 CLIPPING_NEAR_RANGE = (0.001, 0.2)
@@ -256,6 +308,11 @@ def _check_decisions(scenario):
                   GOAL_CHOICES)
     _check_positive("arbiter.n_imaginary_observations",
                     scenario.arbiter.n_imaginary_observations)
+    arbiter = scenario.arbiter
+    if arbiter.fixed_decision_time and arbiter.decision_time != "fixed":
+        raise ScenarioError(
+            f"arbiter.fixed_decision_time {arbiter.fixed_decision_time:g} s is charged only when "
+            f"arbiter.decision_time is fixed, and it is {short_repr(arbiter.decision_time)}: set one or the other")
 
 
 def _check_perception(scenario):
@@ -263,6 +320,8 @@ def _check_perception(scenario):
                   detector_names())
     _check_positive("perception.n_particles",   # the memory check's
                     scenario.perception.n_particles)
+    if scenario.perception.detector == "rendered" and not scenario.camera.label:
+        raise ScenarioError("camera.label must be true: the rendered detector reads the label image")
 
 
 def estimated_memory_mb(scenario) -> float:
@@ -310,11 +369,17 @@ def _check_files(scenario):
     needs_model = perception.mode == "particle_filter" or not scripted
     needs_q = scenario.policy.name == "qmdp" or not scripted
     model_field = f"perception.{perception.observation_model_field()}"
-    for name, relative, needed in (
-            (model_field, perception.observation_model_file(), needs_model),
-            ("policy.q_file", scenario.policy.q_file, needs_q)):
-        if needed and not RepositoryPath(relative).is_file():
+    for name, relative, needed, check in (
+            (model_field, perception.observation_model_file(), needs_model, check_observation_model_file),
+            ("policy.q_file", scenario.policy.q_file, needs_q, check_policy_file)):
+        if not needed:
+            continue
+        if not RepositoryPath(relative).is_file():
             raise ScenarioError(f"{name}: no file {RepositoryPath(relative)}")
+        try:
+            check(RepositoryPath(relative))
+        except LearntFileError as error:
+            raise ScenarioError(f"{name}: {error}") from error
     if needs_model:
         _check_model_setting(scenario, model_field)
 
@@ -364,6 +429,7 @@ def ValidateScenario(scenario: Scenario, *, check_files=True) -> Scenario:
     _check_field_ranges(scenario)
     _check_hover(scenario)
     _check_task(scenario)
+    _check_initial_objects(scenario)
     _check_decisions(scenario)
     _check_perception(scenario)
     _check_workspace(scenario)
