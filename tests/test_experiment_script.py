@@ -65,8 +65,7 @@ def test_no_arguments_print_usage_and_exit_code_2():
     assert "--study" in run.stderr and not run.stdout
 
 
-def test_a_study_whose_every_trial_failed_exits_1(tmp_path, capsys,
-                                                  monkeypatch):
+def test_a_study_whose_trial_failed_exits_1_naming_it(tmp_path, capsys, monkeypatch):
     from gazedrake.experiment import study_runs
     from gazedrake.experiment.worker import spec_row
     script = _script()
@@ -78,7 +77,7 @@ def test_a_study_whose_every_trial_failed_exits_1(tmp_path, capsys,
     assert script.main(["--study", "decision_time", "--values", "zero",
                         "--strategies", "random", "--output", str(tmp_path)]
                        + SMALL) == 1
-    assert "every trial failed" in capsys.readouterr().err
+    assert "1 of 1 trials failed: random 0.01 zero seed 0" in capsys.readouterr().err
     summary = (tmp_path / "summary.md").read_text()
     assert "0 trials ok, 1 failed" in summary and "boom" in summary
 

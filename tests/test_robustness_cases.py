@@ -379,6 +379,16 @@ def test_report_only_never_rewrites_the_results_file(tmp_path, capsys):
     assert "| random" in (tmp_path / "summary.md").read_text()
 
 
+def test_a_trial_given_twice_is_counted_once(tmp_path, capsys):
+    _fig5_results(tmp_path)
+    path = tmp_path / "results.csv"
+    header, first, _ = path.read_text().splitlines(keepends=True)
+    path.write_text(header + first + first)
+    code, lines, _ = _run("run_experiment", ["--study", "fig5", "--report-only", "--results", str(tmp_path)], capsys)
+    assert code == 0, lines
+    assert "(1 trials of 2 s per condition)" in (tmp_path / "summary.md").read_text()
+
+
 # --- 5. the replay's memory and the hand-eye logs ---------------------------
 
 def test_a_day_long_trial_with_the_replay_is_refused_with_the_arithmetic(tmp_path, capsys, monkeypatch):

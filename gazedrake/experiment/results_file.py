@@ -163,9 +163,11 @@ def damaged_lines(path) -> int:
 
 
 def read_rows(path) -> list[dict]:
-    """The intact rows of a results CSV, numbers as numbers (None: empty).
+    """The intact rows of a results CSV, numbers as numbers (None: empty),
+    one per trial: of a trial given twice (a line copied), the later row.
     Torn rows are left out (see the module docstring)."""
-    return [_typed(row) for row in _scan(Path(path)).rows]
+    latest = {row.get("spec_id"): _typed(row) for row in _scan(Path(path)).rows}
+    return list(latest.values())
 
 
 def _typed(row: dict) -> dict:
