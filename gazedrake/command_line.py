@@ -9,8 +9,8 @@ Exit codes (every script that runs trials or learns a model):
 - 2: a bad argument or scenario value, refused in one line before
   anything is built or written;
 - 3: an internal error, a bug: the traceback is printed, then one line;
-- 4: an output file could not be written (a full disk, no permission):
-  one line naming it, and no half-written file left;
+- 4: an output file could not be written (a full disk, no permission,
+  a closed stdout): one line naming it, and no half-written file left;
 - 130: stopped by Ctrl-C or SIGTERM.
 
 Importing this module (every script's first import from the package)
@@ -92,9 +92,9 @@ def bounded(kind, low, high):
 
 def run_main(main, argv=None, prog: str = "") -> int:
     """Runs ``main(argv)`` and turns how it ends into an exit code: its own
-    return value, 4 with one line for an output that could not be written,
-    130 for Ctrl-C, and 3 for any other exception (a bug: the traceback,
-    then one line saying so)."""
+    return value, 4 with one line for an output that could not be written
+    (stdout closed too), 130 for Ctrl-C or SIGTERM, and 3 for any other
+    exception (a bug: the traceback, then one line saying so)."""
     try:
         with _sigterm_as_interrupt():
             return main(argv)

@@ -373,9 +373,9 @@ def report_only(args) -> int:
         return _fail(f"--report-only: no trials in {path}")
     print(f"wrote the result files into {study_runs.rewrite_results(study, request, rows)}")
     if damaged:
-        print(f"run_experiment.py: note: {damaged} line{'s' if damaged > 1 else ''} of {path} failed "
-              "its check (torn or changed) and are left out of the report; the file is unchanged",
-              file=sys.stderr)
+        lines = "1 line" if damaged == 1 else f"{damaged} lines"
+        print(f"run_experiment.py: note: {lines} of {path} failed the row check (torn or changed), "
+              "left out of the report; the file is unchanged", file=sys.stderr)
     return 0
 
 

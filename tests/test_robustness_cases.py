@@ -389,6 +389,22 @@ def test_a_trial_given_twice_is_counted_once(tmp_path, capsys):
     assert "(1 trials of 2 s per condition)" in (tmp_path / "summary.md").read_text()
 
 
+def test_ctrl_c_during_an_inline_trial_abandons_it_and_runs_no_other(tmp_path, monkeypatch):
+    calls = []
+
+    def interrupted_trial(spec, base_yaml, keep_log):
+        calls.append(spec.seed)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)   # the trial goes on; the signal's handler runs here
+        return TrialOutcome(spec_row(spec, spec.key(base_yaml), "ok"))
+    monkeypatch.setattr(runner, "run_one", interrupted_trial)
+    specs = ConditionGrid(strategies=("random",), sensitivities=(0.01,), trials=3, duration=2.0).paper(oracle=False)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run_trials(specs, progress=False, csv_path=tmp_path / "results.csv", scheduler="inline")
+    assert calls == [0]
+    assert read_rows(tmp_path / "results.csv") == []
+
+
 # --- 5. the replay's memory and the hand-eye logs ---------------------------
 
 def test_a_day_long_trial_with_the_replay_is_refused_with_the_arithmetic(tmp_path, capsys, monkeypatch):

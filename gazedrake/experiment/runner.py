@@ -98,7 +98,8 @@ def run_trials(specs, base_scenario_yaml: str = "", workers: int = 1,
             backend = (LocalPool(workers, tasks_per_worker) if scheduler is None
                        else InlineBackend() if scheduler == "inline"
                        else DaskBackend(scheduler, workers))
-            with _stop_requests() as stop, backend:
+            interrupt = backend.in_trial if isinstance(backend, InlineBackend) else None
+            with _stop_requests(interrupt) as stop, backend:
                 _drive(backend, todo, base_scenario_yaml,
                        log_dir is not None, record, stop)
     finally:
@@ -122,15 +123,24 @@ def _drive(backend, todo, base_yaml, keep_log, record, stop):
 
 
 @contextlib.contextmanager
-def _stop_requests():
+def _stop_requests(interrupt=None):
     """An Event set by SIGINT (Ctrl-C) or SIGTERM while the study runs, so
     that the runner stops between results, never in the middle of
-    recording one. Signals are left alone outside the main thread."""
+    recording one. ``interrupt`` (a function), when it says so, makes the
+    signal raise KeyboardInterrupt at once as well: a trial running in
+    this process (``InlineBackend``) is abandoned rather than finished, and
+    runs again on the next, resumed, run. Signals are left alone outside
+    the main thread."""
     stop = threading.Event()
     if threading.current_thread() is not threading.main_thread():
         yield stop
         return
-    saved = {number: signal.signal(number, lambda *_: stop.set())
+
+    def request(*_):
+        stop.set()
+        if interrupt is not None and interrupt():
+            raise KeyboardInterrupt
+    saved = {number: signal.signal(number, request)
              for number in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield stop
@@ -141,13 +151,21 @@ def _stop_requests():
 
 class InlineBackend:
     """Runs each trial in this process when polled, one per poll, so that
-    a stop request is seen between trials."""
+    a stop request is seen between trials; one that comes during a trial
+    abandons it (``in_trial``, ``_stop_requests``)."""
+
+    def __init__(self):
+        self._running = False
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
         self._todo = collections.deque()
+
+    def in_trial(self) -> bool:
+        """Whether a trial is running now (not its result being recorded)."""
+        return self._running
 
     def submit(self, todo: dict, base_yaml: str, keep_log: bool) -> None:
         self._todo = collections.deque(todo.items())
@@ -157,10 +175,18 @@ class InlineBackend:
         return bool(self._todo)
 
     def poll(self, timeout: float) -> list[tuple[str, TrialOutcome]]:
-        if not self._todo:
+        """Runs the next trial; with no time to wait (``timeout`` 0, the
+        runner's last poll after a stop request) runs none, for none has
+        finished."""
+        if not self._todo or timeout <= 0:
             return []
         key, spec = self._todo.popleft()
-        return [(key, run_one(spec, self._base_yaml, self._keep_log))]
+        self._running = True
+        try:
+            outcome = run_one(spec, self._base_yaml, self._keep_log)
+        finally:
+            self._running = False
+        return [(key, outcome)]
 
 
 def _write_log(folder: Path, key: str, data: bytes) -> None:
