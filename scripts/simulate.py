@@ -50,9 +50,9 @@ OUTPUT_FILES = ("trial_log.jsonl", "replay.html", "diagram.svg")
 
 REPLAY_MB_PER_SIMULATED_SECOND = 1.6
 """How fast the Meshcat recording behind the replay grows (MB per simulated
-second, peak RSS of --duration 120 against 30, with the replay and
-without, the default scenario): the recording keeps every keyframe in
-memory until the trial ends."""
+second): it keeps every keyframe in memory until the trial ends. Measured
+on the default scenario as peak RSS: 611 MB for 30 s and 756 MB for 120 s
+with the replay, (756 - 611) / 90 = 1.6; 506 and 509 MB without it."""
 
 
 def _arguments(argv):

@@ -111,9 +111,6 @@ CASES = [
     # 4. repeated --set, in order
     ("set-repeated-first-kept", "simulate",
      _set("task: {grasp_sensitivity: 99}", *_set("random_seed: 1", *CHECK)), 2, "task.grasp_sensitivity"),
-    ("set-repeated-later-wins", "simulate",
-     _set("task: {grasp_sensitivity: 99}", *_set("task: {grasp_sensitivity: 0.02}", *CHECK)), 0,
-     "scenario and arguments are valid"),
     # 3. damaged learnt files, at --check
     *[(f"learnt-{name}", "simulate", [*(_policy if name.startswith("q_") else _model)(name), *CHECK], 2,
        fragment)
@@ -239,6 +236,14 @@ def test_a_case_ends_with_its_code_and_line(tmp_path, capsys, case, script, argv
     last = lines if code else out.strip().splitlines()   # a run that is done ends on stdout
     assert last and fragment in last[-1], last[-3:]
     assert len(last[-1]) < 400
+
+
+def test_repeated_sets_apply_in_order_and_the_later_wins(tmp_path, capsys):
+    code, lines, out = _run("simulate", [*_set("random_seed: 5\ntask: {grasp_sensitivity: 99}"),
+                                         *_set("task: {grasp_sensitivity: 0.02}"), "--duration", "0",
+                                         "--no-replay", "--output", str(tmp_path)], capsys)
+    assert code == 0, lines
+    assert "sensitivity 2 cm, seed 5)" in out
 
 
 # --- results kept: the study cases, run on an instant pool ------------------
