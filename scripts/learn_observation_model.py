@@ -38,6 +38,7 @@ from gazedrake.scenario import (
     learnt_setting,
     observation_model_path,
 )
+from gazedrake.scenario.validation import MAX_CAMERA_SIDE, MIN_CAMERA_SIDE
 
 POINTS_RANGE = (1, 10_000_000)
 """Data points to record (the sweep renders images until it has at least
@@ -83,7 +84,7 @@ def _parser() -> OneLineParser:
                         help="the camera's vertical field of view in "
                              "degrees (default: the Scenario's, "
                              f"{CAMERA_FOV_Y_DEG:g})")
-    parser.add_argument("--image-size", type=bounded(int, 16, 4096), nargs=2,
+    parser.add_argument("--image-size", type=bounded(int, MIN_CAMERA_SIDE, MAX_CAMERA_SIDE), nargs=2,
                         metavar=("W", "H"),
                         help="the camera's image in pixels (default: the "
                              "Scenario's, 320 240)")

@@ -85,6 +85,7 @@ import contextlib
 import math
 import os
 import sys
+import textwrap
 from pathlib import Path
 
 import yaml
@@ -144,7 +145,7 @@ REQUEST_FIELDS = ("trials", "duration", "seed", "strategies", "extra_strategies"
 def _parser():
     parser = OneLineParser(
         prog="run_experiment.py",
-        description=__doc__ + "\n" + EXIT_CODES_TEXT + "\n" + STUDY_EXIT_CODE_TEXT
+        description=__doc__ + "\n" + textwrap.fill(EXIT_CODES_TEXT, 79) + "\n" + textwrap.fill(STUDY_EXIT_CODE_TEXT, 79)
         + "\n\ngaze strategies:\n" + strategies_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--study", required=True, choices=registry.study_names())

@@ -27,6 +27,7 @@ import contextlib
 import logging
 import math
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -58,7 +59,7 @@ with the replay, (756 - 611) / 90 = 1.6; 506 and 509 MB without it."""
 def _arguments(argv):
     parser = OneLineParser(prog="simulate.py",
                            description=__doc__.splitlines()[0],
-                           epilog=__doc__.split("\n\n")[-1].strip() + "\n\n" + EXIT_CODES_TEXT
+                           epilog=__doc__.split("\n\n")[-1].strip() + "\n\n" + textwrap.fill(EXIT_CODES_TEXT, 79)
                            + "\n\ngaze strategies:\n" + strategies_help(),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenario", type=input_path,
