@@ -19,7 +19,7 @@ from pydrake.common.schema import Transform
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_data, yaml_load_typed
 
 from gazedrake.scenario.schema import Scenario, ScenarioError
-from gazedrake.scenario.validation import ValidateScenario, cut_text, one_line, short_repr
+from gazedrake.scenario.validation import CheckGivenDecisionTime, ValidateScenario, cut_text, one_line, short_repr
 
 
 def LoadScenario(*, filename=None, data=None, check_files=True) -> Scenario:
@@ -34,7 +34,9 @@ def LoadScenario(*, filename=None, data=None, check_files=True) -> Scenario:
     scenario = Scenario()
     for label, text in sources:
         scenario = _load_text(text, label, scenario)
-    return ValidateScenario(scenario, check_files=check_files)
+    ValidateScenario(scenario, check_files=check_files)
+    CheckGivenDecisionTime(scenario)
+    return scenario
 
 
 def _override_sources(data) -> list[tuple[str, str]]:

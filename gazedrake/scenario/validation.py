@@ -308,6 +308,13 @@ def _check_decisions(scenario):
                   GOAL_CHOICES)
     _check_positive("arbiter.n_imaginary_observations",
                     scenario.arbiter.n_imaginary_observations)
+
+
+def CheckGivenDecisionTime(scenario) -> None:
+    """Refuses a fixed decision time given with a mode that does not charge
+    it (``zero`` with 5 s: which was meant?). For the scenario as a user
+    wrote it (``LoadScenario``), not for a study's trials, whose mode
+    override keeps the base scenario's fixed time, unused."""
     arbiter = scenario.arbiter
     if arbiter.fixed_decision_time and arbiter.decision_time != "fixed":
         raise ScenarioError(
