@@ -88,7 +88,7 @@ import sys
 import textwrap
 from pathlib import Path
 
-import yaml
+from pydrake.common.yaml import yaml_load_data
 
 from gazedrake.command_line import (
     EXIT_CODES_TEXT,
@@ -314,7 +314,7 @@ def _refuse_fields_the_study_sets(args, base):
     (``SET_BY_THE_STUDY``), or a base scenario that is not the camera's
     particle filter (its rows would be labelled by strategy alone)."""
     for text in args.overrides or ():
-        given = yaml.safe_load(text)
+        given = yaml_load_data(text)   # Drake's reading: its tags (!FovDegrees) too
         for field, flag in SET_BY_THE_STUDY.items():
             section, _, name = field.rpartition(".")
             holder = given.get(section) if section else given

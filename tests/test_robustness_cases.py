@@ -149,6 +149,9 @@ CASES = [
      "--set random_seed: the study sets it"),
     ("set-strategy-in-a-study", "run_experiment", [*_set("arbiter: {strategy: reward}"), *PAPER], 2,
      "--set arbiter.strategy: the study sets it"),
+    ("set-a-tag-then-the-seed-in-a-study", "run_experiment",
+     [*_set("camera: {focal: !FovDegrees {y: 38.6}}"), *_set("random_seed: 3"), *PAPER], 2,
+     "--set random_seed: the study sets it"),
     # 6. the rest: open-cases.md
     ("Y10-variant-tag-on-a-plain-section", "simulate", _set("task: !FovDegrees {grasp_sensitivity: 0.02}", *CHECK),
      2, "task: tag !FovDegrees names a kind of value"),
