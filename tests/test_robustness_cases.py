@@ -451,14 +451,18 @@ def _script_process(*argv, **options):
                             cwd=REPOSITORY, stderr=subprocess.PIPE, text=True, **options)
 
 
-STARTUP_SECONDS = 12.0
-"""Enough for simulate.py to import, check the scenario and start its trial."""
+def _wait_for(path, seconds=60.0):
+    """Until ``path`` exists, at most ``seconds``."""
+    deadline = time.monotonic() + seconds
+    while not path.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
 
 
 def test_sigterm_stops_simulate_with_130(tmp_path):
     process = _script_process("simulate.py", "--duration", "600", "--no-replay", "--output", str(tmp_path),
                               stdout=subprocess.PIPE)
-    time.sleep(STARTUP_SECONDS)   # the trial is running by then
+    _wait_for(tmp_path / ".lock")   # taken just before the trial starts
+    time.sleep(1.0)
     process.send_signal(signal.SIGTERM)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err[-500:]
