@@ -9,6 +9,7 @@ file and what is wrong (``LearntFileError``, which the scenario check
 turns into a ``ScenarioError`` naming the field).
 """
 
+import json
 import math
 import zipfile
 from pathlib import Path
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from gazedrake.arm_model.smdp import FORMAT_VERSION as POLICY_FORMAT_VERSION
-from gazedrake.arm_model.smdp import N_OPTIONS, N_STATES
+from gazedrake.arm_model.smdp import N_OPTIONS, N_STATES, SmdpConfig
 from gazedrake.perception.observation_model import FEATURE_NAMES
 from gazedrake.perception.observation_model import FORMAT_VERSION as MODEL_FORMAT_VERSION
 
@@ -34,8 +35,11 @@ def check_policy_file(path) -> None:
     with _open_npz(path) as data:
         _check_version(path, data, (POLICY_FORMAT_VERSION,))
         _array(path, data, "q", (N_STATES, N_OPTIONS))
-        for name in ("config_json", "seed"):
-            _present(path, data, name)
+        _array(path, data, "seed", ())
+        try:
+            SmdpConfig(**json.loads(str(_read(path, data, "config_json"))))
+        except (TypeError, ValueError) as error:
+            raise LearntFileError(f"{path}: config_json is not the policy's config ({error})") from error
 
 
 def check_observation_model_file(path) -> None:
