@@ -14,10 +14,6 @@ and noise it was learnt for (a scenario refuses a model of another), and,
 beside it, the figure. The default output is where a scenario of that
 setting looks for it (``scenario.observation_model_path``). The images are
 rendered in W processes (default 2); the result does not depend on W.
-
-Exit codes: 0 done; 2 a bad argument (one line); 3 an internal error (a
-bug: a traceback, then one line); 4 the output could not be written (one
-line, no half-written file left); 130 stopped by Ctrl-C.
 """
 
 import os
@@ -26,7 +22,7 @@ import time
 
 from pydrake.systems.sensors import CameraConfig
 
-from gazedrake.command_line import EXIT_USAGE, OneLineParser, bounded, output_path, run_main
+from gazedrake.command_line import EXIT_CODES_TEXT, EXIT_USAGE, OneLineParser, bounded, output_path, run_main
 from gazedrake.output_files import save_whole
 from gazedrake.perception.detection.registry import detector_names
 from gazedrake.perception.estimation.triangulation import NoiseModel
@@ -42,6 +38,7 @@ from gazedrake.scenario import (
     learnt_setting,
     observation_model_path,
 )
+from gazedrake.scenario.validation import MAX_CAMERA_SIDE, MIN_CAMERA_SIDE
 
 POINTS_RANGE = (1, 10_000_000)
 """Data points to record (the sweep renders images until it has at least
@@ -72,7 +69,7 @@ def _scenario(args) -> Scenario:
 def _parser() -> OneLineParser:
     parser = OneLineParser(prog="learn_observation_model.py",
                            description=__doc__.split("\n")[0],
-                           epilog=__doc__.split("\n\n")[-1].strip())
+                           epilog=EXIT_CODES_TEXT)
     parser.add_argument("--points", type=bounded(int, *POINTS_RANGE),
                         default=150_000,
                         help="fewest data points to record (default 150000; "
@@ -87,7 +84,7 @@ def _parser() -> OneLineParser:
                         help="the camera's vertical field of view in "
                              "degrees (default: the Scenario's, "
                              f"{CAMERA_FOV_Y_DEG:g})")
-    parser.add_argument("--image-size", type=bounded(int, 16, 4096), nargs=2,
+    parser.add_argument("--image-size", type=bounded(int, MIN_CAMERA_SIDE, MAX_CAMERA_SIDE), nargs=2,
                         metavar=("W", "H"),
                         help="the camera's image in pixels (default: the "
                              "Scenario's, 320 240)")
