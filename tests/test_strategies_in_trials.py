@@ -63,17 +63,33 @@ def test_measured_decision_time_is_the_strategy_wall_time():
 
 @pytest.mark.parametrize("strategy, charge", [("reward", 0.5), ("random", 0.0),
                                               ("round_robin", 0.0),
-                                              ("static", 0.0)])
+                                              ("static", 0.0),
+                                              ("sprague_ballard", 0.3)])
 def test_paper_decision_time_charges_only_the_deliberating_strategies(
         strategy, charge):
     """Section III: reward takes about 0.5 s a decision, the baselines
-    decide almost instantly."""
+    decide almost instantly; Sprague and Ballard's gaze is charged its own
+    300 ms fixation."""
     scenario = deterministic_scenario(seconds_per_trial=10.0)
     scenario.arbiter.strategy = strategy
     scenario.arbiter.decision_time = "paper"
     decisions = RunTrial(scenario).log.of_kind("decision")
     assert decisions
     assert all(d["decision_time"] == charge for d in decisions)
+
+
+@pytest.mark.parametrize("mode", ["zero", "fixed"])
+def test_sprague_and_ballards_dwell_is_charged_only_as_its_paper_decision_time(mode):
+    """Under "zero" and "fixed" every strategy is charged alike, so that no
+    comparison is confounded by one strategy's dwell."""
+    scenario = deterministic_scenario(seconds_per_trial=10.0)
+    scenario.arbiter.strategy = "sprague_ballard"
+    scenario.arbiter.decision_time = mode
+    if mode == "fixed":
+        scenario.arbiter.fixed_decision_time = 0.1
+    decisions = RunTrial(scenario).log.of_kind("decision")
+    assert decisions
+    assert all(d["decision_time"] == (0.0 if mode == "zero" else 0.1) for d in decisions)
 
 
 def test_the_static_gaze_only_looks_at_the_table_centre():

@@ -37,12 +37,23 @@ FIXATION_TARGETS = ("container", "object", "search point")
 
 
 def fixation_time(config) -> float:
-    """The least time a decision holds the eyes on the current fixation:
-    the ``ArbiterConfig`` field ``config``'s strategy's entry names (Sprague
-    and Ballard's fixed fixation duration for theirs), nothing for the
-    others."""
+    """A strategy's own fixed fixation duration: the ``ArbiterConfig``
+    field ``config``'s strategy's entry names (Sprague and Ballard's for
+    theirs), nothing for the others. It is that strategy's deterministic
+    decision time, charged under "paper" as the paper's 0.5 s is charged
+    to the strategies that deliberate (``paper_charge``)."""
     field = strategy_entry(config.strategy).fixation_time_field
     return float(getattr(config, field)) if field else 0.0
+
+
+def paper_charge(config, deliberates: bool) -> float:
+    """What a decision of ``config``'s strategy costs under the "paper"
+    mode: the paper's ``paper_decision_time`` if the strategy deliberates,
+    or its own fixed fixation duration (``fixation_time``) if longer;
+    nothing for the baselines. The other modes charge every strategy
+    alike, so that no comparison under "zero", "measured" or "fixed" is
+    confounded by one strategy's dwell."""
+    return max(config.paper_decision_time if deliberates else 0.0, fixation_time(config))
 
 
 def fixation_target(entity_id: int) -> str:
@@ -115,8 +126,7 @@ class GazeArbiter(LeafSystem):
         object clear of the image border. A look marks searched only the
         cells it saw, so a view of part of a region leaves the rest stale.
         A strategy with a fixed fixation duration (Sprague and Ballard's)
-        is charged at least that much per decision, whatever the mode
-        (``fixation_time``)."""
+        is charged it under "paper" only (``paper_charge``)."""
         super().__init__()
         self._initial_objects = task.initial_objects
         self._spawn_period = task.spawn_period
@@ -129,8 +139,7 @@ class GazeArbiter(LeafSystem):
         self._strategy = strategy
         self._mode = config.decision_time
         self._fixed = config.fixed_decision_time
-        self._paper = config.paper_decision_time if strategy.deliberates else 0.0
-        self._shortest = fixation_time(config)
+        self._paper = paper_charge(config, strategy.deliberates)
         self._beliefs = self.DeclareAbstractInputPort(
             "beliefs", Value(BeliefSet()))
         self._arms = {side: self.DeclareAbstractInputPort(
@@ -214,8 +223,6 @@ class GazeArbiter(LeafSystem):
         elapsed = wall_clock.perf_counter() - start
         charged = {decision_time.MEASURED: elapsed, decision_time.FIXED: self._fixed,
                    decision_time.ZERO: 0.0, decision_time.PAPER: self._paper}[self._mode]
-        if self._shortest > 0.0:
-            charged = max(charged, self._shortest)
         log.record(time, "decision", point=decision.point,
                    entity=decision.entity_id, values=decision.values,
                    decision_time=charged)

@@ -9,7 +9,8 @@ ZERO = "zero"
 
 PAPER = "paper"
 """The paper's deterministic charge (section III): ``paper_decision_time``
-for a strategy that deliberates, nothing for the others."""
+for a strategy that deliberates, a strategy's own fixed fixation duration
+for one that has it (Sprague and Ballard's), nothing for the others."""
 
 MEASURED = "measured"
 """The wall-clock time of the strategy's computation."""

@@ -241,7 +241,8 @@ class ArbiterConfig:
     wall-clock time of the strategy's computation, as in the paper),
     "fixed" (``fixed_decision_time``), "zero", or "paper" (the paper's
     figures, section III: ``paper_decision_time`` for the strategies that
-    weigh imagined observations, nothing for the baselines)."""
+    weigh imagined observations, ``sprague_ballard_fixation_time`` for
+    Sprague and Ballard's, nothing for the baselines)."""
 
     fixed_decision_time: float = dc.field(default=0.0,
                                           metadata=physical_range(0.0, 60.0, "s"))
@@ -265,10 +266,11 @@ class ArbiterConfig:
     sprague_ballard_fixation_time: float = dc.field(default=0.3,
                                                     metadata=physical_range(0.0, 10.0, "s"))
     """Sprague and Ballard's fixed fixation duration (s; their model's
-    300 ms): a look of the "sprague_ballard" strategy holds the eyes on
-    the current fixation at least this long after its image is read, as
-    a decision time, before the next gaze shift starts (the longer of
-    this and the decision-time mode's charge). Range 0 to 10 s: a
+    300 ms): under the "paper" decision-time mode a look of the
+    "sprague_ballard" strategy holds the eyes on the current fixation this
+    long after its image is read, before the next gaze shift starts, as
+    the paper's 0.5 s does for the strategies that deliberate; the other
+    modes charge it as they charge every strategy. Range 0 to 10 s: a
     fixation longer than that leaves the arms waiting on a gaze that
     hardly moves."""
 
