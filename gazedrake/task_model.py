@@ -10,6 +10,7 @@ share these types without importing each other.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 
@@ -152,6 +153,10 @@ CONTAINER_SIZE = (0.10, 0.10, 0.03)
 """The containers' outer size (m): the paper's 10 x 10 x 3 cm open boxes.
 A release places the object over the 10 x 10 cm footprint
 (``arm_model.outcomes``); the scene draws the boxes at this size."""
+
+CONTAINER_BOUNDING_RADIUS = 0.5 * math.hypot(*CONTAINER_SIZE)
+"""Radius (m) of the sphere about a container's centre that holds its box
+(7.2 cm): a view that holds this sphere holds the container whole."""
 
 CONTAINER_ENTITY_IDS = {side: i for i, side in enumerate(SIDES)}
 """Entity id of each side's container: the containers come first."""

@@ -1,9 +1,11 @@
-"""Tests of the gaze strategies on plain GazeProblems (no Drake)."""
+"""Tests of the gaze strategies on plain GazeProblems (no Drake but a camera's
+config, for the detector the imagined views are checked against)."""
 
 import json
 
 import numpy as np
 import pytest
+from pydrake.systems.sensors import CameraConfig
 from scipy import stats
 
 from gazedrake.decision import gaze_values as gv
@@ -26,11 +28,20 @@ from gazedrake.decision.gaze_strategies import (
 )
 from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.messages import ArmOutlook
-from gazedrake.perception.detection.field_of_view import in_field_of_view
-from gazedrake.perception.estimation.triangulation import pose_keys
+from gazedrake.perception.detection.field_of_view import camera_axes, in_field_of_view
+from gazedrake.perception.detection.projection import project_entities
+from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config, pose_keys
 from gazedrake.perception.memory.particle_filter import EntityBelief
 from gazedrake.perception.model.observation_model import ObservationModel
-from gazedrake.task_model import ArmPosition, ArmState, HandStatus, TableStatus
+from gazedrake.task_model import (
+    CONTAINER_BOUNDING_RADIUS,
+    CONTAINER_SIZE,
+    ArmPosition,
+    ArmState,
+    HandStatus,
+    TableStatus,
+)
+from gazedrake.world.scene_models import OBJECT_RADIUS
 
 EYE = np.array([0.063, -0.034, 0.341])
 OBJECT_Z, CONTAINER_Z = 0.02, 0.015
@@ -407,3 +418,58 @@ def test_repeat_weights_of_every_candidate_are_those_of_any_subset(q, model):
     for subset in ([0], [1, 3], [2, 3], [0, 1, 2, 3]):
         expected = gv.repeat_weights(seen, problem.candidates[subset], shared)
         assert weights[subset].tobytes() == expected.tobytes()
+
+
+# --- imagined sightings only of entities seen whole ---------------------------------
+
+def _seen_whole_by_the_detector(fixation, centre, kind, border_px=0):
+    """Whether the projection detector, from a camera at EYE fixating ``fixation`` with
+    PROBLEM_SETTING's view (320 x 240), sees the entity at ``centre`` clear of the image
+    border, as the triangulation needs its blob; with ``border_px``, on an image that many
+    pixels larger on every side (the same focal length)."""
+    axes = camera_axes(EYE, fixation)[0]
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = axes.T, EYE
+    focal_px = 120 / np.tan(np.radians(PROBLEM_SETTING["fov_y_deg"]) / 2)
+    width, height = 320 + 2 * border_px, 240 + 2 * border_px
+    fov_y = np.degrees(2 * np.arctan(height / 2 / focal_px))
+    camera = CameraConfig(width=width, height=height, focal=CameraConfig.FovDegrees(y=fov_y))
+    shape = ({"boxes": [(0, centre, CONTAINER_SIZE)]} if kind == "container"
+             else {"spheres": [(2, centre, OBJECT_RADIUS)]})
+    detections = project_entities(camera_pose_world=pose, intrinsics=intrinsics_from_camera_config(camera),
+                                  width=width, height=height, **shape)
+    return bool(detections) and not detections[0].touches_border
+
+
+RASTER_BAND_PX = 2
+"""How far inside the image's edge the detector's border lies: a blob touches it when a pixel of
+the outer rows or columns is lit, whose centres are half a pixel in, while the view's pyramid is
+the continuous edge (``field_of_view``); an entity the pyramid holds whole may light them."""
+
+
+@pytest.mark.parametrize("kind", ["container", "object"])
+def test_an_imagined_look_sees_an_entity_only_where_the_detector_would_see_it_whole(q, model, kind):
+    """Fixations on a grid about the entity: wherever the problem lets an imagined look see it,
+    the detector sees it whole, up to the outer pixels (``RASTER_BAND_PX``); the grid holds views
+    whose centre is in the image while the border cuts the entity by more (which a test of the
+    belief mean alone lets a look see), and these imagine nothing: an arm's V^p there is its V^o."""
+    entity, state = (0, TO_RELEASE) if kind == "container" else (2, TO_GRASP)
+    centre = CONTAINER_PLACES["right"] if kind == "container" else np.array([0.4, -0.2, OBJECT_Z])
+    belief = _belief(entity, centre[:2], 0.004, kind=kind)
+    xs, ys = np.meshgrid(np.linspace(centre[0] - 0.25, centre[0] + 0.25, 21),
+                         np.linspace(centre[1] - 0.3, centre[1] + 0.3, 21))
+    fixations = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+    problem = _problem(q, model, [ArmOutlook("right", state, entity)], [belief], search=fixations,
+                       object_radius=OBJECT_RADIUS, container_radius=CONTAINER_BOUNDING_RADIUS)
+    sees = problem.sees(entity)[1:]
+    whole = np.array([_seen_whole_by_the_detector(f, centre, kind) for f in fixations])
+    whole_but_the_raster = np.array([_seen_whole_by_the_detector(f, centre, kind, RASTER_BAND_PX)
+                                     for f in fixations])
+    view = PROBLEM_SETTING["fov_y_deg"], PROBLEM_SETTING["aspect"]
+    centre_in_view = in_field_of_view(EYE, fixations, centre, *view)[:, 0]
+    cut = centre_in_view & ~whole_but_the_raster
+    assert cut.sum() >= 5 and (sees & whole).sum() >= 5
+    assert not (sees & ~whole_but_the_raster).any()
+    current = gv.current_value(q, problem.arms[0], belief, problem.success)
+    values = observed_values(problem, problem.arms[0], belief, current)[1:]
+    np.testing.assert_array_equal(values[cut], current)

@@ -41,7 +41,8 @@ search point) and plain numbers for the log.
   remove that module's uncertainty), or to the search point of largest
   search value where an arm knows no goal and that is larger. It weighs no
   imagined observation (``deliberates`` false); its fixed fixation
-  duration is the arbiter's (``arbiter.sprague_ballard_fixation_time``).
+  duration (``arbiter.sprague_ballard_fixation_time``) is its decision
+  time under the "paper" mode.
 
 Fallback of the value-based strategies (the paper is silent): when no look is
 expected to change any arm's value (every gain at most ``min_gain``), they
@@ -65,7 +66,7 @@ from gazedrake.messages import ArmOutlook
 from gazedrake.perception.detection.field_of_view import in_field_of_view
 from gazedrake.perception.memory.particle_filter import EntityBelief
 from gazedrake.perception.model.observation_model import ObservationModel
-from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDE_Y_DIRECTION, HandStatus
+from gazedrake.task_model import CONTAINER_ENTITY_IDS, OBJECT_ENTITY_START, SIDE_Y_DIRECTION, HandStatus
 
 DEFAULT_MIN_GAIN = 1e-6
 """Gain (reward units) at or below which a look counts as worthless."""
@@ -113,7 +114,13 @@ class GazeProblem:
     fov_y_deg: float
     aspect: float
     object_radius: float = 0.0
-    """Radius (m) of the objects, for which spawn cells a view sees (``cells_in_view``)."""
+    """Radius (m) of the objects: a view sees a spawn cell, or an object's
+    belief mean, when an object of this radius there is wholly in view
+    (``cells_in_view``, ``entity_in_view``)."""
+    container_radius: float = 0.0
+    """Radius (m) of a sphere about a container's centre that holds its box
+    (``task_model.CONTAINER_BOUNDING_RADIUS``): a view sees a container's belief mean
+    when that sphere is wholly in view."""
     success: gv.SuccessModel = gv.SuccessModel(0.01)
     """When the arms' grasps and releases succeed (``qmdp.SuccessModel``):
     the right arm's; ``success.for_side`` gives each arm's."""
@@ -179,9 +186,19 @@ class GazeProblem:
 
     @functools.cached_property
     def entity_in_view(self) -> np.ndarray:
-        """(C, B): whether each candidate fixation sees each entity's belief mean."""
-        return in_field_of_view(self.eye_position, self.candidates, self.entity_points,
-                                self.fov_y_deg, self.aspect)
+        """(C, B): whether each candidate fixation would see each entity
+        whole were it at its belief mean: an object (or a container) of
+        ``object_radius`` (``container_radius``) wholly inside the view.
+        The triangulation drops a blob the image border cuts, so an
+        imagined sighting of an entity half in view would promise an
+        estimate that never comes (README, "Stalls found by the studies")."""
+        seen = np.empty((self.candidates.shape[0], len(self.beliefs)), dtype=bool)
+        containers = self.entity_ids < OBJECT_ENTITY_START
+        for kind, radius in ((containers, self.container_radius), (~containers, self.object_radius)):
+            if kind.any():
+                seen[:, kind] = in_field_of_view(self.eye_position, self.candidates, self.entity_points[kind],
+                                                 self.fov_y_deg, self.aspect, radius)
+        return seen
 
     def sees(self, entity_id: int) -> np.ndarray:
         """(C,): which candidates see ``entity_id``."""

@@ -28,7 +28,7 @@ from gazedrake.decision import gaze_strategies as gs
 from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.gaze_strategies import GazeChoice, GazeProblem
 from gazedrake.random_streams import stream_rng
-from gazedrake.task_model import SIDES
+from gazedrake.task_model import CONTAINER_BOUNDING_RADIUS, SIDES
 from gazedrake.world.scene_models import OBJECT_RADIUS
 
 
@@ -82,8 +82,8 @@ class StrategyEntry:
     ``GazeProblem``."""
 
     fixation_time_field: str = ""
-    """The ``arbiter`` field of the least time a look of this strategy holds
-    the eyes ("": none)."""
+    """The ``arbiter`` field of this strategy's fixed fixation duration, its
+    decision time under the "paper" mode ("": none)."""
 
     parameters: Mapping[str, object] = dc.field(default_factory=dict)
     """The keyword arguments ``strategy_class`` is built with: a strategy's
@@ -228,7 +228,7 @@ class ProblemStrategy:
             q=arm.q, model=self._model,
             rng=stream_rng(s.random_seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.camera.focal.y, aspect=s.camera.width / s.camera.height,
-            object_radius=OBJECT_RADIUS,
+            object_radius=OBJECT_RADIUS, container_radius=CONTAINER_BOUNDING_RADIUS,
             success=arm.success, n_observations=s.arbiter.n_imaginary_observations,
             fixation_cycle_time=s.gaze.neck_time, discount=arm.discount,
             decision_count=inputs.decision_count,
