@@ -156,14 +156,33 @@ class ArmOutlook(Immutable):
 
 
 @dc.dataclass(frozen=True)
+class MissedReach(Immutable):
+    """The latest move of an arm that reached its goal but not its target,
+    as the arm feels it (its hand closed on nothing there): the target
+    ``target_id`` is not in the region about ``centre`` (x, y) where the
+    move would have ended on it, a disc of radius ``half_width`` (an
+    object: the grasp sensitivity) or, when ``square``, the square of that
+    half side (a container: its footprint). ``count`` numbers an arm's
+    misses (0: none yet), so that the memory uses each once."""
+
+    count: int = 0
+    target_id: int = -1
+    centre: np.ndarray = dc.field(default_factory=lambda: frozen_array([0.0, 0.0]))
+    half_width: float = 0.0
+    square: bool = False
+
+
+@dc.dataclass(frozen=True)
 class ArmStatus(Immutable):
     """What an arm knows of its own hand (proprioception), from each
     ArmOptionController for the visual memory: where the hand is in Table
-    I's terms, whether it holds an object and which one (-1: none)."""
+    I's terms, whether it holds an object and which one (-1: none), and
+    its latest missed reach (``MissedReach``)."""
 
     arm_position: ArmPosition = ArmPosition.OUTSIDE_TABLE
     hand_status: HandStatus = HandStatus.EMPTY
     held_id: int = -1
+    last_miss: MissedReach = MissedReach()
 
 
 @dc.dataclass(frozen=True)

@@ -117,6 +117,22 @@ def test_a_wrong_belief_means_a_failed_reach(harness):
     assert arm.controller_state(context).arm_position == ArmPosition.ON_TABLE
 
 
+def test_a_failed_reach_tells_the_memory_where_the_target_is_not(harness):
+    """The arm reached its goal and felt nothing there: its status names the target and the
+    disc, of the grasp sensitivity about where the grasp would have closed, that the truth lies
+    outside of; the move's hand error (~1 cm) and the 2 cm offset put the truth beyond it."""
+    arm, context, clock, log, fix_beliefs = harness
+    arm.GetInputPort("world_state").FixValue(context, _world([0.25, -0.08]))
+    assert arm.GetOutputPort("status").Eval(context).last_miss.count == 0
+    clock.AdvanceTo(0.05)
+    clock.AdvanceTo(arm.controller_state(context).t_end + 0.02)
+    miss = arm.GetOutputPort("status").Eval(context).last_miss
+    assert (miss.count, miss.target_id, miss.half_width, miss.square) == (1, OBJECT_ID, 0.01, False)
+    reach_error = arm.controller_state(context).reach_error[:2]
+    np.testing.assert_allclose(miss.centre, np.array([0.25, -0.10]) + reach_error, atol=0.005)
+    assert np.linalg.norm(miss.centre - [0.25, -0.08]) > 0.01
+
+
 def test_a_moved_belief_retargets_the_move(harness):
     arm, context, clock, log, fix_beliefs = harness
     clock.AdvanceTo(1.0)

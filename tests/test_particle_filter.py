@@ -14,6 +14,8 @@ from gazedrake.perception.memory.particle_filter import (
     birth,
     diffuse,
     effective_sample_size,
+    excluded,
+    in_region,
     repeat_weight,
     reweight,
     roughen,
@@ -412,3 +414,40 @@ def test_a_repeat_sighting_weighs_by_the_gaussian_with_its_covariance_inflated()
         log_normaliser = multivariate_normal(mu, cov).logpdf(mu)
         expected = multivariate_normal(mu, cov / max(w, MIN_REPEAT_WEIGHT)).logpdf(omega)
         assert repeat_log_likelihood(model_ll, log_normaliser, w) == pytest.approx(expected, rel=1e-12)
+
+
+# --- missed reaches as evidence ----------------------------------------------------
+
+def _cloud(centre, spread, n=500, seed=3):
+    rng = np.random.default_rng(seed)
+    particles = np.asarray(centre, float) + spread * rng.standard_normal((n, 2))
+    return EntityBelief(1, "object", TABLE_Z, particles, np.full(n, 1 / n), 0.0, 0.0)
+
+
+@pytest.mark.parametrize("square", [False, True])
+def test_a_miss_moves_the_belief_out_of_where_the_reach_went(square):
+    """Half the belief lies where the reach found nothing: Bayes' rule leaves the half outside,
+    unchanged, and its mean moves away from the reach."""
+    belief = _cloud([0.3, -0.1], 0.01)
+    reach = np.array([0.29, -0.1])
+    after = excluded(belief, reach, 0.01, square, np.random.default_rng(0))
+    inside = in_region(belief.particles, reach, 0.01, square)
+    assert 0.2 < inside.mean() < 0.8
+    np.testing.assert_array_equal(after.particles, belief.particles)
+    np.testing.assert_allclose(after.weights, np.where(inside, 0.0, 1.0) / (~inside).sum())
+    assert np.linalg.norm(after.mean - reach) > np.linalg.norm(belief.mean - reach) + 0.002
+
+
+def test_a_confidently_wrong_belief_widens_after_a_miss():
+    """Every particle where the reach found nothing: the belief spreads about where it was, by
+    about the region's size, and keeps nothing inside, so its mass within the sensitivity of its
+    mean falls and a look is worth taking again."""
+    belief = _cloud([0.3, -0.1], 0.002)
+    reach = belief.mean
+    after = excluded(belief, reach, 0.01, False, np.random.default_rng(0))
+    assert in_region(belief.particles, reach, 0.01, False).all()
+    assert not (after.weights[in_region(after.particles, reach, 0.01, False)] > 0).any()
+    np.testing.assert_allclose(after.weights.sum(), 1.0)
+    assert np.trace(after.covariance) > 10 * np.trace(belief.covariance)
+    near = in_region(after.particles, after.mean, 0.01, False)
+    assert after.weights[near].sum() < 0.5

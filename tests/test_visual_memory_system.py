@@ -7,8 +7,9 @@ from pydrake.systems.analysis import Simulator
 
 from gazedrake.event_clock import EventClock
 from gazedrake.immutable import frozen_array
-from gazedrake.messages import ArmStatus
+from gazedrake.messages import ArmStatus, MissedReach
 from gazedrake.perception.estimation.triangulator_system import EntityEstimate, ObservationSet
+from gazedrake.perception.memory.particle_filter import in_region
 from gazedrake.perception.memory.visual_memory_system import VisualMemorySystem
 from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.scenario import PerceptionConfig
@@ -169,3 +170,23 @@ def test_same_inputs_give_the_same_beliefs():
         harness.observe(_observations(1, 0.0, [0.25, -0.1]))
         runs.append(harness.step_to(3.5).get(OBJECT).particles.copy())
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_a_missed_reach_is_evidence_the_memory_uses_once():
+    """The right arm's move ended where the belief put the object and felt nothing there: the
+    memory drops the belief's mass within the grasp sensitivity of that point, and the same
+    miss, read again, changes nothing."""
+    harness = MemoryHarness()
+    harness.observe(_observations(1, 0.0, [0.25, -0.1]))
+    before = harness.step_to(0.05).get(OBJECT)
+    reach = frozen_array(before.mean + [0.004, 0.0])
+    miss = MissedReach(count=1, target_id=OBJECT, centre=reach, half_width=0.01)
+    harness.set_arm("right", ArmStatus(last_miss=miss), [0.25, -0.1, 0.1])
+    after = harness.step_to(0.1).get(OBJECT)
+    assert before.weights[in_region(before.particles, reach, 0.01, False)].sum() > 0.5
+    assert after.weights[in_region(after.particles, reach, 0.01, False)].sum() == 0.0
+    assert np.linalg.norm(after.mean - reach) > np.linalg.norm(before.mean - reach) + 0.005
+    harness.observe(_observations(2, 0.1, [0.25, -0.1]))
+    harness.step_to(0.15)
+    again = harness.step_to(0.2).get(OBJECT)
+    assert again.weights[in_region(again.particles, reach, 0.01, False)].sum() > 0.0

@@ -31,7 +31,7 @@ from gazedrake.control import option_execution as execution
 from gazedrake.event_clock import DeclareEventUpdate
 from gazedrake.immutable import Immutable, frozen_array
 from gazedrake.log_records import DeclareLogRecords, UpdateRecords
-from gazedrake.messages import ArmStatus, OptionCommand, WorldState
+from gazedrake.messages import ArmStatus, MissedReach, OptionCommand, WorldState
 from gazedrake.random_streams import stream_rng
 from gazedrake.robot import icub_kinematics as ik
 from gazedrake.robot.min_jerk import min_jerk
@@ -84,6 +84,9 @@ class ArmControllerState(Immutable):
     hand_status: HandStatus = HandStatus.EMPTY
     option_count: int = 0
     failure_count: int = 0
+    last_miss: MissedReach = MissedReach()
+    """The latest move that reached its goal off its target."""
+
     beliefs_version: int = -1
     """The ``OptionCommand.estimate_version`` last acted on."""
 
@@ -105,7 +108,7 @@ class ArmControllerState(Immutable):
         return execution.state_after_move(option, state, success=True)
 
     def status(self) -> ArmStatus:
-        return ArmStatus(self.arm_position, self.hand_status, self.held_id)
+        return ArmStatus(self.arm_position, self.hand_status, self.held_id, self.last_miss)
 
     def q_at(self, time: float) -> np.ndarray:
         return min_jerk(self.q_start, self.q_goal, time - self.t_start,
@@ -332,7 +335,18 @@ class ArmOptionController(LeafSystem):
         success = current.reached and self._on_target(current, context)
         state = execution.state_after_move(
             option, current.arm_state(TableStatus.OBJECTS_ON_TABLE), success)
+        if current.reached and not success and option != Option.MOVE_TO_TABLE:
+            current = dc.replace(current, last_miss=self._miss(current))
         return self._finish(current, state, success, time, log)
+
+    def _miss(self, current) -> MissedReach:
+        """The ``MissedReach`` of the move under way, which reached its goal
+        and found no target there."""
+        option = Option(current.option)
+        centre, half_width, square = execution.missed_region(
+            option, self._palm_at_goal(current), self._side, self._sensitivity, self._geometry)
+        return MissedReach(current.last_miss.count + 1, current.target_id, frozen_array(centre),
+                           half_width, square)
 
     def _on_target(self, current, context) -> bool:
         """Whether the palm, where the move left it, is on the move's true

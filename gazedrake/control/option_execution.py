@@ -15,7 +15,7 @@ import dataclasses as dc
 
 import numpy as np
 
-from gazedrake.arm_model.outcomes import grasp_holds, over_footprint, planar_distances
+from gazedrake.arm_model.outcomes import FOOTPRINT_HALF_SIZE, grasp_holds, over_footprint, planar_distances
 from gazedrake.task_model import SIDE_SIGN, ArmPosition, ArmState, HandStatus, Option, side_xy
 
 TARGETED_OPTIONS = (Option.MOVE_TO_OBJECT, Option.GRASP_OBJECT,
@@ -95,6 +95,21 @@ def reach_outcome(option, palm, goal, truth_xy, side, sensitivity,
     if option == Option.MOVE_TO_CONTAINER:
         return over_footprint(palm, truth_xy)
     raise ValueError(f"{option} is not a move")
+
+
+def missed_region(option, palm, side, sensitivity, geometry: OptionGeometry) -> tuple:
+    """(centre (2,), half width, square) of the region where the target of
+    a move that left the palm at ``palm`` would have had to be for the
+    move to end on it (``reach_outcome``'s rule): what a failed move,
+    whose goal was reached, rules out."""
+    palm = np.asarray(palm, float)
+    if option == Option.MOVE_TO_OBJECT:
+        offset = np.array(geometry.hover_offset_right[:2])
+        offset[1] *= SIDE_SIGN[side]
+        return palm[:2] - offset, float(sensitivity), False
+    if option == Option.MOVE_TO_CONTAINER:
+        return palm[:2], float(FOOTPRINT_HALF_SIZE), True
+    raise ValueError(f"{option} is not a move to a target")
 
 
 def state_after_move(option, state: ArmState, success: bool) -> ArmState:

@@ -347,6 +347,43 @@ def pinned(belief: EntityBelief, xy: np.ndarray, time: float, held: bool) -> Ent
     )
 
 
+MIN_MASS_OUTSIDE_A_MISS = 0.05
+"""The least share of a belief outside a missed reach's region for the
+miss to be read as plain evidence (``excluded``); below it the belief was
+confidently wrong and is widened first."""
+
+
+def in_region(particles: np.ndarray, centre, half_width: float, square: bool) -> np.ndarray:
+    """(P,) whether each particle (P, 2) lies in the disc of radius
+    ``half_width`` about ``centre`` (x, y), or in the square of that half
+    side when ``square`` (boundaries included, as the reach rules)."""
+    offset = np.asarray(particles, dtype=float) - np.asarray(centre, dtype=float).reshape(2)
+    if square:
+        return np.all(np.abs(offset) <= half_width, axis=1)
+    return offset[:, 0] ** 2 + offset[:, 1] ** 2 <= half_width**2
+
+
+def excluded(belief: EntityBelief, centre, half_width: float, square: bool,
+             rng: np.random.Generator) -> EntityBelief:
+    """The belief after a reach that found the entity not in the region
+    (``in_region``) where a move would have ended on it: Bayes' rule with
+    a likelihood of 0 inside and 1 outside, so the particles inside lose
+    their weight. When less than ``MIN_MASS_OUTSIDE_A_MISS`` of the belief
+    lay outside, it was confidently wrong (a sighting's shared error, say)
+    and its few particles outside would carry it: every particle is first
+    spread by N(0, half_width^2 I) about its place and weighed alike, so
+    that the belief widens about where it was, and a look is worth its
+    value again, before those inside are dropped."""
+    particles = belief.particles
+    weights = np.where(in_region(particles, centre, half_width, square), 0.0, belief.weights)
+    if weights.sum() < MIN_MASS_OUTSIDE_A_MISS:
+        particles = particles + half_width * rng.standard_normal(particles.shape)
+        weights = np.where(in_region(particles, centre, half_width, square), 0.0, 1.0)
+    total = weights.sum()
+    weights = weights / total if total > 0.0 else _uniform(belief.n_particles)
+    return dataclasses.replace(belief, particles=particles, weights=weights)
+
+
 class VisualMemory:
     """The robot's visual memory: one particle-filter belief per entity seen so far.
 
@@ -468,6 +505,15 @@ class VisualMemory:
         """An object dropped on the table at ``xy`` (the palm position): pinned there, no longer held."""
         self.advance_to(time)
         self._beliefs[entity_id] = pinned(self._beliefs[entity_id], xy, time, held=False)
+
+    def exclude(self, entity_id: int, centre, half_width: float, square: bool, time: float) -> None:
+        """A reach that missed ``entity_id`` where its belief put it: see
+        ``excluded``. A held object is known in the hand and keeps its
+        belief."""
+        self.advance_to(time)
+        b = self._beliefs[entity_id]
+        if not b.held:
+            self._beliefs[entity_id] = excluded(b, centre, half_width, square, self.rng)
 
     def remove(self, entity_id: int) -> None:
         """Forget an entity (a placed object leaves the table and the memory)."""

@@ -31,8 +31,10 @@ from gazedrake.task_model import SIDES, ArmPosition, HandStatus
 
 DIFFUSION_COUNTER_OFFSET = 10**9
 HAND_COUNTER_OFFSET = 2 * 10**9
-"""Diffusion and hand events draw from the memory stream above these
-counters, apart from the per-fixation draws (counter = fixation id)."""
+MISS_COUNTER_OFFSET = 3 * 10**9
+"""Diffusion, hand and missed-reach events draw from the memory stream
+above these counters, apart from the per-fixation draws (counter =
+fixation id)."""
 
 
 @dc.dataclass(frozen=True)
@@ -47,6 +49,8 @@ class MemoryState(Immutable):
 
     next_diffusion: float = np.inf
     diffusion_count: int = 0
+    misses_used: tuple = (0, 0)
+    """Each arm's (right, left) ``MissedReach.count`` last used."""
 
 
 class VisualMemorySystem(LeafSystem):
@@ -66,8 +70,8 @@ class VisualMemorySystem(LeafSystem):
         - log_records
         - next_update_time
 
-    ``log_records``: the latest fixation's ``observation``
-    (``gazedrake.log_records``). ``next_update_time``: when the next
+    ``log_records``: the latest fixation's ``observation`` and each
+    missed reach used (``miss``, ``gazedrake.log_records``). ``next_update_time``: when the next
     unseen-diffusion is due.
     """
 
@@ -121,6 +125,7 @@ class VisualMemorySystem(LeafSystem):
             current = self._observe(current, observations, log)
         for arm in range(len(SIDES)):
             current = self._follow_hand(context, current, arm, time)
+            current = self._learn_from_miss(context, current, arm, time, log)
         if time >= current.next_diffusion:
             current = self._diffuse(current, time)
         if current is not before:
@@ -179,6 +184,22 @@ class VisualMemorySystem(LeafSystem):
             holding[arm] = -1
         return self._snapshot(current, memory, holding=tuple(holding),
                               placed_count=placed)
+
+    def _learn_from_miss(self, context, current, arm, time, log):
+        """A new missed reach of ``arm`` (``messages.MissedReach``) used as
+        evidence that its target is not where the reach went
+        (``VisualMemory.exclude``), once."""
+        miss = self._arms[arm].Eval(context).last_miss
+        if miss.count <= current.misses_used[arm]:
+            return current
+        used = list(current.misses_used)
+        used[arm] = miss.count
+        if miss.target_id not in {b.entity_id for b in current.beliefs.entities}:
+            return dc.replace(current, misses_used=tuple(used))
+        memory = self._memory(current, time, MISS_COUNTER_OFFSET + current.beliefs.version)
+        memory.exclude(miss.target_id, miss.centre, miss.half_width, miss.square, time)
+        log.record(time, "miss", arm=SIDES[arm], target=miss.target_id, centre=miss.centre)
+        return self._snapshot(current, memory, misses_used=tuple(used))
 
     def _diffuse(self, current, time):
         memory = self._memory(current, time, DIFFUSION_COUNTER_OFFSET
