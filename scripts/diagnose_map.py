@@ -19,7 +19,8 @@ the scenario check that refuses a model of another field of view.
 --results: per (models, field of view, strategy, sensitivity) the objects
 placed, options and idle seconds per arm, failed grasps, the share and
 targets of reward's fallback looks, the sightings' misfit under the model
-used; then what each search point shows at each field of view and how the
+used; where the eyes went (looks at objects, distinct fixation points,
+sightings that repeat a pose); then what each search point shows at each field of view and how the
 default model differs from each matched one.
 """
 
@@ -139,6 +140,7 @@ def _trial_rows(logs: Path) -> list[dict]:
                      "activity": diagnosis.arm_activity(events, DURATION),
                      "delays": diagnosis.discovery_delays(events, DURATION),
                      "shares": diagnosis.decision_shares(events, _search_points(scenario)),
+                     "repeats": diagnosis.repeated_sightings(events),
                      "misfit": diagnosis.sighting_misfit(events, _model(models, used_file)),
                      "misfit_matched": None if matched is None else diagnosis.sighting_misfit(events, matched)})
     return rows
@@ -185,6 +187,26 @@ def _condition_table(rows) -> list[str]:
             f"{fallbacks / max(decisions, 1):.0%} of {decisions / len(group):.0f} | {target_text or '-'} | "
             f"{n_sightings} | {weighted('mean_d2'):.2f} | {weighted('beyond_95'):.3f} | "
             f"{weighted('mean_d2', 'misfit_matched'):.2f} |")
+    return lines
+
+
+def _gaze_table(rows) -> list[str]:
+    """Where the eyes went, per condition: looks at objects, distinct
+    fixation points, object sightings that repeat a pose."""
+    groups = collections.defaultdict(list)
+    for row in rows:
+        groups[(row["models"], row["noise"], row["sensitivity"], row["fov"], row["strategy"])].append(row)
+    lines = ["| models | noise | sensitivity (cm) | fov (deg) | strategy | decisions | looks at an object | "
+             "distinct points | object sightings | from a point already used for that object |",
+             "|" + "---|" * 10]
+    for (models, noise, sensitivity, fov, strategy), group in sorted(groups.items()):
+        decisions = sum(r["shares"]["decisions"] for r in group)
+        sightings = sum(r["repeats"]["sightings"] for r in group)
+        lines.append(
+            f"| {models} | {noise:g} | {sensitivity * 100:g} | {fov:g} | {strategy} | {decisions / len(group):.0f} | "
+            f"{sum(r['shares']['object_looks'] for r in group) / max(decisions, 1):.1%} | "
+            f"{_mean(group, lambda r: r['shares']['distinct_points']):.0f} | {sightings / len(group):.0f} | "
+            f"{sum(r['repeats']['repeats'] for r in group) / max(sightings, 1):.0%} |")
     return lines
 
 
@@ -264,6 +286,7 @@ def analyse(args) -> int:
             "`matched` = the model learnt at the trial's field of view and noise.", "",
             "```bash", *_commands(rows), "python scripts/diagnose_map.py analyse", "```", "",
             "## Per condition (means over seeds)", "", *_condition_table(rows), "",
+            "## Where the eyes went (per trial; shares over all trials)", "", *_gaze_table(rows), "",
             "## Reward against round robin, seed by seed", "", *_paired_table(rows), "",
             "## What each search point's view shows (projection geometry, a lone object or container)", "",
             *_coverage_table(sorted(set(fovs) | set(args.coverage_fovs))), "",

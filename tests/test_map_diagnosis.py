@@ -17,15 +17,17 @@ def _events():
         {"time": 0.0, "event": "spawn", "entity": 2, "position": [0.26, -0.1, 0.02]},
         {"time": 0.0, "event": "option_start", "arm": "right", "option": "moveToTable"},
         {"time": 2.0, "event": "option_end", "arm": "right", "option": "moveToTable", "success": True},
-        {"time": 2.0, "event": "decision", "point": [0.27, 0.0, 0.02], "values": {"fallback": 1.0}},
+        {"time": 2.0, "event": "decision", "point": [0.27, 0.0, 0.02], "entity": -1, "values": {"fallback": 1.0}},
         {"time": 2.0, "event": "fixation_start", "fixation": 1, "point": [0.27, 0.0, 0.02]},
         {"time": 2.75, "event": "observation", "fixation": 1, "estimates": {"2": [0.263, -0.1]}},
-        {"time": 3.0, "event": "decision", "point": [0.24, 0.24, 0.02], "values": {"fallback": 1.0}},
-        {"time": 3.0, "event": "decision", "point": [0.26, -0.1, 0.02], "values": {"fallback": 0.0}},
+        {"time": 3.0, "event": "decision", "point": [0.24, 0.24, 0.02], "entity": -1, "values": {"fallback": 1.0}},
+        {"time": 3.0, "event": "decision", "point": [0.27, 0.0, 0.02], "entity": 2, "values": {"fallback": 0.0}},
         {"time": 4.0, "event": "option_start", "arm": "right", "option": "moveToObject"},
         {"time": 7.0, "event": "option_end", "arm": "right", "option": "moveToObject", "success": False},
         {"time": 8.0, "event": "grasp", "entity": 2, "success": True},
         {"time": 9.0, "event": "observation", "fixation": 1, "estimates": {"2": [0.5, 0.5]}},
+        {"time": 9.5, "event": "fixation_start", "fixation": 2, "point": [0.24, 0.24, 0.02]},
+        {"time": 9.9, "event": "observation", "fixation": 2, "estimates": {"2": [0.26, -0.1], "0": [0.3, 0.3]}},
         {"time": 50.0, "event": "spawn", "entity": 3, "position": [0.26, 0.1, 0.02]},
         {"time": 90.0, "event": "option_start", "arm": "left", "option": "moveToObject"},
     ]
@@ -42,7 +44,14 @@ def test_arm_activity_counts_options_and_idle_seconds():
 def test_decision_shares_name_the_fallback_targets():
     shares = diagnosis.decision_shares(_events(), SEARCH_POINTS)
     assert shares == {"decisions": 3, "fallbacks": 2,
-                      "fallback_targets": {"table centre": 1, "left container": 1}}
+                      "fallback_targets": {"table centre": 1, "left container": 1},
+                      "object_looks": 1, "distinct_points": 2}
+
+
+def test_repeated_sightings_are_those_of_an_object_from_a_point_it_was_seen_from():
+    """Object 2 seen twice from fixation 1's point (once a repeat), once from fixation 2's; the
+    container's sighting does not count."""
+    assert diagnosis.repeated_sightings(_events()) == {"sightings": 3, "repeats": 1}
 
 
 def test_discovery_delays_run_to_the_first_sighting_or_the_end():

@@ -38,7 +38,7 @@ from gazedrake.perception.detection.field_of_view import in_field_of_view
 from gazedrake.perception.detection.projection import project_entities
 from gazedrake.perception.estimation.triangulation import intrinsics_from_camera_config
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
-from gazedrake.task_model import CONTAINER_ENTITY_IDS, SIDES, side_xy, spawn_cells
+from gazedrake.task_model import CONTAINER_ENTITY_IDS, OBJECT_ENTITY_START, SIDES, side_xy, spawn_cells
 from gazedrake.world.scene_models import CONTAINER_SIZE, OBJECT_RADIUS
 
 SEARCH_POINT_NAMES = ("table centre", "right spawn region", "right container", "left spawn region", "left container")
@@ -79,15 +79,44 @@ def arm_activity(events: list[dict], duration: float) -> dict:
 
 
 def decision_shares(events: list[dict], search_points: np.ndarray) -> dict:
-    """The gaze decisions, how many fell back (no look with any gain), and
-    the search point each fallback looked at (by name)."""
+    """The gaze decisions, how many fell back (no look with any gain), the
+    search point each fallback looked at (by name), how many looked at an
+    object, and at how many distinct points the eyes were sent (to 1 mm)."""
     decisions = [e for e in events if e.get("event") == "decision"]
     fallbacks = [e for e in decisions if e.get("values", {}).get("fallback")]
     targets = collections.Counter()
     for event in fallbacks:
         nearest = int(np.argmin(np.linalg.norm(search_points - np.asarray(event["point"]), axis=1)))
         targets[SEARCH_POINT_NAMES[nearest]] += 1
-    return {"decisions": len(decisions), "fallbacks": len(fallbacks), "fallback_targets": dict(targets)}
+    return {"decisions": len(decisions), "fallbacks": len(fallbacks), "fallback_targets": dict(targets),
+            "object_looks": sum(e["entity"] >= OBJECT_ENTITY_START for e in decisions),
+            "distinct_points": len({_point_key(e["point"]) for e in decisions})}
+
+
+def _point_key(point) -> tuple:
+    """A fixation point to the millimetre, to tell points apart."""
+    return tuple(np.round(np.asarray(point, float) * 1000.0).astype(int).tolist())
+
+
+def repeated_sightings(events: list[dict]) -> dict:
+    """Object sightings, and how many came from a fixation point that had
+    already given a sighting of the same object: a repeat from one pose,
+    whose error the earlier one shares (``particle_filter.repeat_weight``),
+    so that it adds little to the belief."""
+    points, seen_from = {}, collections.defaultdict(set)
+    sightings = repeats = 0
+    for event in events:
+        kind = event.get("event")
+        if kind == "fixation_start":
+            points[event["fixation"]] = _point_key(event["point"])
+        elif kind == "observation" and event["fixation"] in points:
+            key = points[event["fixation"]]
+            for entity in map(int, event["estimates"]):
+                if entity >= OBJECT_ENTITY_START:
+                    sightings += 1
+                    repeats += key in seen_from[entity]
+                    seen_from[entity].add(key)
+    return {"sightings": sightings, "repeats": repeats}
 
 
 def discovery_delays(events: list[dict], duration: float) -> np.ndarray:
