@@ -150,10 +150,16 @@ def _mean(rows, get) -> float:
     return float(np.mean([get(r) for r in rows]))
 
 
-def _condition_table(rows) -> list[str]:
+def _by_condition(rows) -> dict:
+    """(models, noise, sensitivity, fov, strategy) -> the rows of its seeds."""
     groups = collections.defaultdict(list)
     for row in rows:
         groups[(row["models"], row["noise"], row["sensitivity"], row["fov"], row["strategy"])].append(row)
+    return groups
+
+
+def _condition_table(rows) -> list[str]:
+    groups = _by_condition(rows)
     lines = ["| models | noise | sensitivity (cm) | fov (deg) | strategy | seeds | placed | options R / L | "
              "idle s R / L | failed grasps | new object unseen: median / mean s, share > 10 s | fallback share | "
              "fallback targets (share of fallbacks) | sightings | mean d2 (fit: 2) | beyond 95% (fit: 0.05) | "
@@ -193,9 +199,7 @@ def _condition_table(rows) -> list[str]:
 def _gaze_table(rows) -> list[str]:
     """Where the eyes went, per condition: looks at objects, distinct
     fixation points, object sightings that repeat a pose."""
-    groups = collections.defaultdict(list)
-    for row in rows:
-        groups[(row["models"], row["noise"], row["sensitivity"], row["fov"], row["strategy"])].append(row)
+    groups = _by_condition(rows)
     lines = ["| models | noise | sensitivity (cm) | fov (deg) | strategy | decisions | looks at an object | "
              "distinct points | object sightings | from a point already used for that object |",
              "|" + "---|" * 10]

@@ -111,3 +111,28 @@ def camera_aimed_at(point):
     pose = np.eye(4)
     pose[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
     return pose
+
+
+class InstantPool:
+    """A study runner's ``LocalPool`` stand-in that answers every spec at
+    once with ``outcome(key, spec)`` (a ``TrialOutcome``), so that the
+    runner's own behaviour is tested in milliseconds."""
+
+    def __init__(self, workers, tasks_per_worker=20):
+        self._outcomes = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        pass
+
+    def submit(self, todo, base_yaml, keep_log):
+        self._outcomes += [(key, self.outcome(key, spec)) for key, spec in todo.items()]
+
+    def pending(self):
+        return bool(self._outcomes)
+
+    def poll(self, timeout):
+        out, self._outcomes = self._outcomes, []
+        return out

@@ -9,7 +9,7 @@ import errno
 import os
 
 import pytest
-from conftest import load_script
+from conftest import InstantPool, load_script
 
 from gazedrake import experiment as ex
 from gazedrake.experiment import results_file, runner
@@ -156,32 +156,17 @@ def test_a_refused_input_is_one_line_naming_it_and_nothing_written(
 
 # --- what a study does with what it cannot refuse up front -----------------
 
-class _InstantPool:
-    """A LocalPool stand-in that records its size and fails every spec at
-    once, so that the runner's own behaviour is tested in milliseconds."""
+class _InstantPool(InstantPool):
+    """Records its size and fails every spec."""
 
     sizes = []
 
     def __init__(self, workers, tasks_per_worker=20):
+        super().__init__(workers, tasks_per_worker)
         _InstantPool.sizes.append(workers)
-        self._outcomes = []
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
-
-    def submit(self, todo, base_yaml, keep_log):
-        self._outcomes = [(key, TrialOutcome(spec_row(spec, key, "error", "instant")))
-                          for key, spec in todo.items()]
-
-    def pending(self):
-        return bool(self._outcomes)
-
-    def poll(self, timeout):
-        out, self._outcomes = self._outcomes, []
-        return out
+    def outcome(self, key, spec):
+        return TrialOutcome(spec_row(spec, key, "error", "instant"))
 
 
 SPECS = ex.ConditionGrid(strategies=("random",), sensitivities=(0.01,), trials=3,

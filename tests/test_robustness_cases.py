@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import REPOSITORY, load_script
+from conftest import REPOSITORY, InstantPool, load_script
 
 from gazedrake.experiment import runner, studies
 from gazedrake.experiment.results_file import RESULT_FIELDS, read_rows
@@ -253,37 +253,19 @@ def test_repeated_sets_apply_in_order_and_the_later_wins(tmp_path, capsys):
 
 # --- results kept: the study cases, run on an instant pool ------------------
 
-class _InstantPool:
-    """A LocalPool stand-in that answers every spec at once and records the
-    seeds it ran: seeds in ``failing`` end as errors, the others as
-    trials that placed nothing."""
+class _InstantPool(InstantPool):
+    """Records the seeds it ran: seeds in ``failing`` end as errors, the
+    others as trials that placed nothing."""
 
     ran, failing = [], set()
 
-    def __init__(self, workers, tasks_per_worker=20):
-        self._outcomes = []
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
-
-    def submit(self, todo, base_yaml, keep_log):
-        for key, spec in todo.items():
-            _InstantPool.ran.append(spec.seed)
-            failed = spec.seed in _InstantPool.failing
-            row = spec_row(spec, key, "error" if failed else "ok", "instant failure" if failed else "")
-            if not failed:
-                row.update({name: 0 for name in RESULT_FIELDS[3:]}, wall_time=0.0)
-            self._outcomes.append((key, TrialOutcome(row)))
-
-    def pending(self):
-        return bool(self._outcomes)
-
-    def poll(self, timeout):
-        out, self._outcomes = self._outcomes, []
-        return out
+    def outcome(self, key, spec):
+        _InstantPool.ran.append(spec.seed)
+        failed = spec.seed in _InstantPool.failing
+        row = spec_row(spec, key, "error" if failed else "ok", "instant failure" if failed else "")
+        if not failed:
+            row.update({name: 0 for name in RESULT_FIELDS[3:]}, wall_time=0.0)
+        return TrialOutcome(row)
 
 
 @pytest.fixture

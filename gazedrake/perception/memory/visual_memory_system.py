@@ -194,7 +194,7 @@ class VisualMemorySystem(LeafSystem):
             return current
         used = list(current.misses_used)
         used[arm] = miss.count
-        if miss.target_id not in {b.entity_id for b in current.beliefs.entities}:
+        if current.beliefs.get(miss.target_id) is None:
             return dc.replace(current, misses_used=tuple(used))
         memory = self._memory(current, time, MISS_COUNTER_OFFSET + current.beliefs.version)
         memory.exclude(miss.target_id, miss.centre, miss.half_width, miss.square, time)
