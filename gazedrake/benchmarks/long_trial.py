@@ -12,7 +12,7 @@ import os
 import time
 
 from gazedrake.scenario import Scenario
-from gazedrake.trial import RunTrial
+from gazedrake.trial import RunTrial, WarmKernels
 
 _PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
 
@@ -32,6 +32,9 @@ def _scenario(seconds, seed) -> Scenario:
 
 
 def _timed_trial(scenario, progress=None):
+    """Wall and CPU seconds and the summary of one trial, timed after its
+    kernels' warm-up (``WarmKernels``)."""
+    WarmKernels(scenario)
     wall, cpu = time.perf_counter(), time.process_time()
     result = RunTrial(scenario, progress=progress)
     return (time.perf_counter() - wall, time.process_time() - cpu,

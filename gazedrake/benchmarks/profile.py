@@ -69,7 +69,9 @@ def _cumulative(stats: pstats.Stats) -> dict:
 
 
 def split(scenario: Scenario) -> dict:
-    """Profiled seconds of one trial of ``scenario`` by group."""
+    """Profiled seconds of one trial of ``scenario`` by group, after its
+    kernels' warm-up (``trial.WarmKernels``), which is not the trial's."""
+    trial.WarmKernels(scenario)
     profiler = cProfile.Profile()
     profiler.enable()
     trial.RunTrial(scenario)

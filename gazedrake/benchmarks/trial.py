@@ -18,7 +18,7 @@ from gazedrake.perception.detection.fixation_reader import FixationReader
 from gazedrake.perception.detection.registry import detector_names
 from gazedrake.robot import arm_ik
 from gazedrake.scenario import Scenario
-from gazedrake.trial import RunTrial
+from gazedrake.trial import RunTrial, WarmKernels
 
 
 @contextmanager
@@ -55,7 +55,9 @@ def _log_serial(args):
 
 
 def _profile(scenario) -> dict:
-    """Wall time of one trial of ``scenario`` and its split."""
+    """Wall time of one trial of ``scenario`` and its split, after its
+    kernels' warm-up (``WarmKernels``), which is not the trial's."""
+    WarmKernels(scenario)
     totals = {"reading": 0.0, "reading_idle": 0.0, "detection": 0.0,
               "ik": 0.0, "head_solve": 0.0}
     with _timed(FixationReader, "_Update", totals, "reading", _log_serial), \
