@@ -28,7 +28,6 @@ import argparse
 import collections
 import gzip
 import json
-import multiprocessing
 import sys
 import types
 from pathlib import Path
@@ -38,6 +37,7 @@ import numpy as np
 from gazedrake.agent import search_points
 from gazedrake.experiment import map_diagnosis as diagnosis
 from gazedrake.perception.model.observation_model import ObservationModel
+from gazedrake.process_pool import spawned_pool
 from gazedrake.scenario import (
     DEFAULT_SCENARIO_FILE,
     LoadScenario,
@@ -100,7 +100,7 @@ def run(args) -> int:
                     if not path.exists():
                         tasks.append((labels, str(path)))
     print(f"{len(tasks)} trials to run", flush=True)
-    with multiprocessing.get_context("spawn").Pool(args.workers) as pool:
+    with spawned_pool(args.workers) as pool:
         for path in pool.imap_unordered(_run_one, tasks):
             print(path, flush=True)
     return 0

@@ -35,7 +35,7 @@ COMMAND_LINES = ("scripts/diagnose_map.py", "scripts/learn_observation_model.py"
 
 FLOORS = (
     ("gazedrake",),
-    ("immutable", "task_model", "random_streams", "event_clock", "output_files", "repository"),
+    ("immutable", "task_model", "random_streams", "event_clock", "output_files", "repository", "process_pool"),
     ("messages", "log_records", "command_line", "scenario.schema"),
     ("arm_model",),
     ("robot", "world"),

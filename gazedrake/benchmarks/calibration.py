@@ -28,11 +28,11 @@ writes ``benchmarks/calibration.md`` (the tables) and
 """
 
 import dataclasses as dc
-import multiprocessing
 from pathlib import Path
 
 import numpy as np
 
+from gazedrake.process_pool import spawned_pool
 from gazedrake.scenario import LoadScenario, Scenario, ScenarioToYaml
 
 SENSITIVITIES = (0.005, 0.01, 0.02)
@@ -226,7 +226,7 @@ def _grasps(trials, seconds, workers, calibration_grasps) -> list:
     jobs = list(scenarios(trials, seconds,
                           calibration_grasps=calibration_grasps))
     if workers > 1:
-        with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        with spawned_pool(workers) as pool:
             per_trial = pool.map(_trial, jobs)
     else:
         per_trial = [_trial(job) for job in jobs]

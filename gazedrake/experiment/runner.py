@@ -232,7 +232,7 @@ class LocalPool:
     trial at a time each. The pool knows which spec each worker runs, so a
     worker that dies costs only that spec one of its two attempts. The
     workers die with this process, even when it is killed (see
-    ``worker.die_with_parent``)."""
+    ``process_pool.die_with_parent``)."""
 
     ATTEMPTS = 2
 

@@ -7,14 +7,10 @@ writing it, so that only the process that owns the output folder writes
 there (a cluster's workers need not share its disk).
 """
 
-import ctypes
 import dataclasses as dc
 import gzip
 import json
-import os
 import signal
-import sys
-import threading
 import time
 import traceback
 from pathlib import Path
@@ -22,17 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from gazedrake.experiment.specs import TrialSpec, build_scenario
+from gazedrake.process_pool import die_with_parent
 
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
                     "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 """Set to 1 in every worker: parallelism comes from running trials side by
 side, and threaded BLAS in each would oversubscribe the cores."""
-
-PARENT_POLL_PERIOD = 0.5
-"""How often (s) a worker checks that its parent still lives, where the
-kernel cannot be asked to kill it (not Linux)."""
-
-_PR_SET_PDEATHSIG = 1
 
 
 @dc.dataclass(frozen=True)
@@ -125,26 +116,3 @@ def serve(connection, parent_pid: int) -> None:
         if task is None:
             return
         connection.send(run_one(*task))
-
-
-def die_with_parent(parent_pid: int) -> None:
-    """Makes this process end when ``parent_pid`` does, even if the parent
-    is killed with SIGKILL and cannot stop it: on Linux the kernel sends
-    SIGKILL (prctl PR_SET_PDEATHSIG); everywhere a daemon thread checks
-    the parent every ``PARENT_POLL_PERIOD`` seconds."""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(
-                _PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
-        except (OSError, AttributeError):
-            pass   # the thread below still watches
-    if os.getppid() != parent_pid:   # the parent died before prctl
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
-                     name="watch-parent").start()
-
-
-def _watch_parent(parent_pid: int) -> None:
-    while os.getppid() == parent_pid:
-        time.sleep(PARENT_POLL_PERIOD)
-    os._exit(1)

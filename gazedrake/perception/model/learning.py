@@ -33,7 +33,6 @@ worker processes rebuild it from YAML with its own class.
 import collections
 import dataclasses as dc
 import itertools
-import multiprocessing
 from pathlib import Path
 from textwrap import indent
 
@@ -57,6 +56,7 @@ from gazedrake.perception.model.observation_model import (
     spherical_features,
 )
 from gazedrake.perception.model.render_rig import RenderRig
+from gazedrake.process_pool import spawned_pool
 from gazedrake.random_streams import stream_rng
 from gazedrake.robot.gaze_geometry import eye_pose_world, solve_head_angles
 from gazedrake.world.scene import table_bounds
@@ -295,8 +295,7 @@ def _images_in_order(scenario, seed, noise, workers):
         renderer = SweepRenderer(scenario, seed, noise)
         yield from (renderer.image(i) for i in itertools.count())
         return
-    context = multiprocessing.get_context("spawn")
-    with context.Pool(workers, _start_worker,
+    with spawned_pool(workers, _start_worker,
                       (type(scenario), yaml_dump_typed(scenario), seed,
                        noise)) as pool:
         pending = collections.deque()
