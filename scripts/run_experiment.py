@@ -27,7 +27,8 @@ results/<study>):
                    --noises (0.5, 1, 2), 10 trials per cell, with the
                    --detector (default projection) and its observation
                    model learnt at each cell's field of view and noise
-                   (--learn-models learns the missing ones and exits).
+                   (--learn-models learns the missing ones and exits),
+                   at zero decision time.
     hand_eye       gaze arrival and departure at each reach target against
                    the hand's arrival and the grasp's end, from the event
                    logs of the fig5 trials (runs any fig5 trial missing

@@ -87,6 +87,7 @@ def test_map_grid_covers_every_cell_with_paired_seeds_and_per_cell_models():
     assert scenario.perception.observation_noise == 0.5
     assert scenario_module.observation_model_file(scenario.perception) == \
         "models/observation_model_rendered_fov30_noise0.5.npz"
+    assert all(specs.build_scenario(s, check_files=False).arbiter.decision_time == "zero" for s in built)
     default = specs.build_scenario(next(
         s for s in built if s.level == specs.map_level(38.6, 1.0)))
     assert scenario_module.observation_model_file(default.perception) == \

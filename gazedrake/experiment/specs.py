@@ -150,15 +150,18 @@ class ConditionGrid:
             ) -> list[TrialSpec]:
         """Where reward-based gaze helps: every strategy at every (vertical
         field of view, observation noise, sensitivity) cell, with the
-        ``detector`` and, per cell, the observation model learnt at its
-        field of view and noise (``observation_model_path``)."""
+        ``detector``, per cell the observation model learnt at its field of
+        view and noise (``observation_model_path``), and zero decision time,
+        so that a cell's trials are the same on the same installation
+        whatever else the machine runs (a measured decision time is wall
+        time)."""
+        timing = _decision_time_override(decision_time.ZERO)
         return [s for noise in noises for fov in fovs
                 for strategy in self.strategies
                 for s in self._specs(
                     strategy, strategy,
-                    [_map_override(fov, noise, detector,
-                                   observation_model_path(detector, fov,
-                                                          noise))],
+                    [timing, _map_override(fov, noise, detector,
+                                           observation_model_path(detector, fov, noise))],
                     MAP_FACTOR, map_level(fov, noise))]
 
 
