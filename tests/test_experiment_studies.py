@@ -49,7 +49,7 @@ def test_fig5_grid_has_every_strategy_oracle_sensitivity_and_decision_time():
 
 def test_fig5_runs_strategies_and_charge_modes_the_scenario_offers():
     assert set(fig5_strategies()) <= set(strategy_names())
-    assert {"reward", "reward_horizon", "random", "round_robin", "static"} <= set(fig5_strategies())
+    assert {"reward", "reward_horizon", "sprague_ballard", "random", "round_robin", "static"} <= set(fig5_strategies())
     assert "arm_targets" not in fig5_strategies()
     assert decision_time.PAPER in scenario_module.DECISION_TIME_MODES
     assert specs.fig5_decision_times() == ("zero", "paper")

@@ -171,7 +171,7 @@ for _entry in (
                   "reward with a look that makes the fixated entity's location certain", colour="tab:pink"),
     StrategyEntry("sprague_ballard", gs.SpragueBallardStrategy,
                   "Sprague and Ballard (2003): the goal module of largest loss from uncertainty",
-                  colour="tab:red", in_fig5=False, fixation_time_field="sprague_ballard_fixation_time"),
+                  colour="tab:red", fixation_time_field="sprague_ballard_fixation_time"),
     StrategyEntry("static", gs.StaticStrategy, "always the table centre"),
     StrategyEntry("arm_targets", ArmTargetsStrategy, "scripted: each arm's target in turn", colour="tab:olive",
                   in_fig5=False, scripted=True),
