@@ -93,6 +93,12 @@ class TrialLog:
         finally:
             self._file.seek(0, 2)
 
+    def close(self):
+        """Deletes the log's file now rather than when it is collected (a
+        process that runs trial after trial, the Gymnasium environment,
+        closes each one it drops)."""
+        self._file.close()
+
 
 
 class _LogWriter(Immutable):

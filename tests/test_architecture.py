@@ -45,7 +45,7 @@ FLOORS = (
     ("station", "agent"),
     ("diagram", "workspace_reach"),
     ("trial",),
-    ("experiment",),
+    ("experiment", "rl"),
     COMMAND_LINES,
     ("benchmarks",),
     ("scripts/benchmark.py",),

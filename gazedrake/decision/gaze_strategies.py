@@ -322,7 +322,9 @@ def _arm_gain(problem: GazeProblem, arm: ArmOutlook, imagine: Imagination) -> gv
     return gv.ArmGain(arm.side, current, values)
 
 
-def _choice(problem: GazeProblem, candidate: int, values: dict) -> GazeChoice:
+def candidate_choice(problem: GazeProblem, candidate: int, values: dict) -> GazeChoice:
+    """The fixation of candidate ``candidate`` of ``problem`` (an index into
+    ``candidates``), with ``values`` logged beside the time and the candidate."""
     values = {"time": float(problem.time), "candidate": int(candidate), **values}
     search_index = candidate - len(problem.beliefs) if candidate >= len(problem.beliefs) else -1
     return GazeChoice(problem.candidates[candidate].copy(), int(problem.candidate_ids[candidate]), values,
@@ -371,9 +373,9 @@ class _ValueStrategy:
         gains = arm_gains(problem, self.imagine)
         log = {"strategy": self.name, **_gain_log(gains)}
         if max(g.gain for g in gains) <= self.min_gain and problem.search_points.shape[0]:
-            return _choice(problem, _stalest_search(problem), {**log, "arm": "", "fallback": 1.0})
+            return candidate_choice(problem, _stalest_search(problem), {**log, "arm": "", "fallback": 1.0})
         arm = gains[self._pick(gains)]
-        return _choice(problem, arm.best, {**log, "arm": arm.side, "fallback": 0.0})
+        return candidate_choice(problem, arm.best, {**log, "arm": arm.side, "fallback": 0.0})
 
 
 class RewardStrategy(_ValueStrategy):
@@ -425,7 +427,7 @@ class RandomStrategy:
     def decide(self, problem: GazeProblem) -> GazeChoice:
         candidates = memory_candidates(problem)
         candidate = int(candidates[problem.rng.integers(candidates.size)])
-        return _choice(problem, candidate, {"strategy": "random"})
+        return candidate_choice(problem, candidate, {"strategy": "random"})
 
 
 class RoundRobinStrategy:
@@ -443,7 +445,7 @@ class RoundRobinStrategy:
         keys = np.array([loop_key(problem.candidate_ids[c], c - n_entities) for c in candidates])
         later = np.flatnonzero(keys > problem.last_visited)
         candidate = int(candidates[later[np.argmin(keys[later])]] if later.size else candidates[np.argmin(keys)])
-        return _choice(problem, candidate, {"strategy": "round_robin"})
+        return candidate_choice(problem, candidate, {"strategy": "round_robin"})
 
 
 class StaticStrategy:
@@ -455,7 +457,7 @@ class StaticStrategy:
         _check_candidates(problem)
         if problem.search_points.shape[0] == 0:
             raise ValueError("the static gaze needs the table centre as a search point")
-        return _choice(problem, len(problem.beliefs), {"strategy": "static"})
+        return candidate_choice(problem, len(problem.beliefs), {"strategy": "static"})
 
 
 def uncertainty_reductions(problem: GazeProblem) -> np.ndarray:
@@ -484,8 +486,8 @@ class UncertaintyStrategy:
     def decide(self, problem: GazeProblem) -> GazeChoice:
         _check_candidates(problem)
         reductions = uncertainty_reductions(problem)
-        return _choice(problem, int(np.argmax(reductions)),
-                       {"strategy": "uncertainty", "reductions": [float(r) for r in reductions]})
+        return candidate_choice(problem, int(np.argmax(reductions)),
+                                {"strategy": "uncertainty", "reductions": [float(r) for r in reductions]})
 
 
 class HorizonRewardStrategy:
@@ -517,11 +519,11 @@ class HorizonRewardStrategy:
                "decisions": [[d.side, d.entity_id, float(d.delay)] for d in decisions]}
         if look + search[best] > self.min_gain and look + search[best] >= search[best_search]:
             basis = "value" if look > self.min_gain else "search"
-            return _choice(problem, best, {**log, "basis": basis})
+            return candidate_choice(problem, best, {**log, "basis": basis})
         if search[best_search] > self.min_gain:
-            return _choice(problem, best_search, {**log, "basis": "search"})
+            return candidate_choice(problem, best_search, {**log, "basis": "search"})
         fallback = _stalest_search(problem) if problem.search_points.shape[0] else best
-        return _choice(problem, fallback, {**log, "basis": "fallback"})
+        return candidate_choice(problem, fallback, {**log, "basis": "fallback"})
 
 
 def module_losses(problem: GazeProblem) -> list[tuple[str, int, float]]:
@@ -562,10 +564,10 @@ class SpragueBallardStrategy:
         best_search = float(search.max()) if search.size else 0.0
         if max(best_loss, best_search) <= self.min_gain:
             fallback = _stalest_search(problem) if problem.search_points.shape[0] else 0
-            return _choice(problem, fallback, {**log, "basis": "fallback"})
+            return candidate_choice(problem, fallback, {**log, "basis": "fallback"})
         if best_search > best_loss:
-            return _choice(problem, len(problem.beliefs) + int(np.argmax(search)), {**log, "basis": "search"})
+            return candidate_choice(problem, len(problem.beliefs) + int(np.argmax(search)), {**log, "basis": "search"})
         entity = next(entity for *_, entity, loss in modules if loss == best_loss)
         candidate = int(np.flatnonzero(problem.entity_ids == entity)[0])
-        return _choice(problem, candidate, {**log, "basis": "value"})
+        return candidate_choice(problem, candidate, {**log, "basis": "value"})
 
