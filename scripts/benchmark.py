@@ -12,6 +12,8 @@ machine when it is not loaded by other jobs:
     long_trial   3600 s trial: RSS growth, time against 300 s (~3 min)
     render       one label render by object-pool size
     gaze         the reward-based gaze decision
+    environment  Gymnasium environment steps per second, random valid
+                 actions, projection detector (~30 s)
     perception   particle-filter memory and observation-model calls
     particles    particle count against accuracy and cost
     study        the paper's study with run_experiment.py (~10 min)
@@ -42,7 +44,7 @@ import numpy as np
 from gazedrake.command_line import EXIT_CODES_TEXT, EXIT_USAGE, OneLineParser, output_path, run_main
 from gazedrake.output_files import write_whole
 
-AREAS = ("trial", "profile", "long_trial", "render", "gaze", "perception",
+AREAS = ("trial", "profile", "long_trial", "render", "gaze", "environment", "perception",
          "particles", "study", "startup", "learning", "calibration", "whole_studies")
 DEFAULT_AREAS = AREAS[:-1]
 """What a run without --only measures: all but the hour-long studies."""
