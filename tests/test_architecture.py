@@ -46,7 +46,8 @@ FLOORS = (
     ("diagram", "workspace_reach"),
     ("trial",),
     ("experiment",),
-    COMMAND_LINES,
+    ("commands",),
+    ("cli",) + COMMAND_LINES,
     ("benchmarks",),
     ("scripts/benchmark.py",),
 )
@@ -54,7 +55,8 @@ FLOORS = (
 holds nothing but its docstring, so every module may import it); a folder
 stands for every module in it but those named on their own ("folder.module",
 as the Scenario's schema, plain data on a low floor of its own); a script
-is named by its path. The README's "Floors" draws this table."""
+is named by its path. The manual's architecture page (docs/architecture.md)
+draws this table."""
 
 FLOOR_OF = {unit: level for level, units in enumerate(FLOORS) for unit in units}
 

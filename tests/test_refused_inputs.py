@@ -12,6 +12,8 @@ import pytest
 from conftest import InstantPool, load_script
 
 from gazedrake import experiment as ex
+from gazedrake.commands import simulate as simulate_command
+from gazedrake.commands import study as study_command
 from gazedrake.experiment import results_file, runner
 from gazedrake.experiment.worker import TrialOutcome, spec_row
 from gazedrake.output_files import FolderLock, WriteFailed, append_whole, write_whole
@@ -308,16 +310,16 @@ def test_a_full_disk_when_the_trial_log_is_written_leaves_none(tmp_path, monkeyp
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("script, argv, patched", [
-    ("simulate", ["--duration", "1", "--no-replay", "--output", OUT], "_run"),
+@pytest.mark.parametrize("script, argv, command, patched", [
+    ("simulate", ["--duration", "1", "--no-replay", "--output", OUT], simulate_command, "_run"),
     ("run_experiment", ["--study", "decision_time", "--values", "zero", "--strategies", "random",
-                        *STUDY], "_run_studies"),
+                        *STUDY], study_command, "_run_studies"),
 ])
-def test_an_internal_error_has_its_own_exit_code(tmp_path, capsys, monkeypatch, script, argv,
+def test_an_internal_error_has_its_own_exit_code(tmp_path, capsys, monkeypatch, script, argv, command,
                                                  patched):
     def bug(*args, **kwargs):
         raise ZeroDivisionError("a bug")
-    monkeypatch.setattr(SCRIPTS[script], patched, bug)
+    monkeypatch.setattr(command, patched, bug)
     argv = [a.replace("{out}", str(tmp_path / "out")) for a in argv]
     code, lines = _run(script, argv, capsys)
     assert code == 3

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from conftest import REPOSITORY, InstantPool, load_script
 
+from gazedrake.commands import simulate as simulate_command
 from gazedrake.experiment import runner, studies
 from gazedrake.experiment.results_file import RESULT_FIELDS, read_rows
 from gazedrake.experiment.specs import ConditionGrid
@@ -400,8 +401,7 @@ def test_ctrl_c_during_an_inline_trial_abandons_it_and_runs_no_other(tmp_path, m
 # --- 5. the replay's memory and the hand-eye logs ---------------------------
 
 def test_a_day_long_trial_with_the_replay_is_refused_with_the_arithmetic(tmp_path, capsys, monkeypatch):
-    simulate = SCRIPTS["simulate"]
-    monkeypatch.setattr(simulate, "available_memory_mb", lambda: 16_000.0)
+    monkeypatch.setattr(simulate_command, "available_memory_mb", lambda: 16_000.0)
     code, lines, _ = _run("simulate", ["--duration", "86400", "--output", str(tmp_path), "--check"], capsys)
     assert code == 2 and len(lines) == 1, lines
     assert "--duration 86400 s with the replay" in lines[0] and "x 86400 s" in lines[0], lines
