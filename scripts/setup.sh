@@ -2,8 +2,8 @@
 # Sets gazedrake up on Debian 12 (Python 3.11), with only `python3` on the
 # PATH: installs the Debian packages it needs where they are missing (with
 # apt-get, as root), creates the project's virtual environment `.venv` and
-# installs the package with its test extras into it. Idempotent; when all is
-# installed it only checks and returns in a few seconds.
+# installs the package with its test and docs extras into it. Idempotent;
+# when all is installed it only checks and returns in a few seconds.
 #
 # Debian packages:
 # - python3-venv: `python3 -m venv` (Debian's system pip is externally
@@ -49,6 +49,6 @@ fi
 stamp="$VENV/.gazedrake-installed"
 if [ ! -f "$stamp" ] || ! cmp -s pyproject.toml "$stamp"; then
   "$VENV/bin/python" -m pip install -q --disable-pip-version-check \
-    -e '.[test]'
+    -e '.[test,docs]'
   cp pyproject.toml "$stamp"
 fi
