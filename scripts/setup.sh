@@ -14,24 +14,36 @@
 #   time (libdrake.so names libEGL.so.1, libGL.so.1 and libX11.so.6):
 #   libegl1, libgl1, libx11-6, and Mesa's EGL driver and software
 #   rasterizer, libegl-mesa0 and libgl1-mesa-dri.
+# And, where it can be (as root, with apt-get), chromium: the browser tests
+# (tests/test_browser.py) open a saved replay and a page of the manual in
+# it, and are skipped, saying why, where it is missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 DEBIAN_PACKAGES=(python3-venv graphviz libglib2.0-0 libegl1 libegl-mesa0
                  libgl1 libgl1-mesa-dri libx11-6)
+BROWSER_PACKAGE=chromium
 VENV=.venv
 
-missing=()
-if command -v dpkg-query >/dev/null 2>&1; then
-  for package in "${DEBIAN_PACKAGES[@]}"; do
+# The packages among "$@" that are not installed, one a line.
+missing_packages() {
+  command -v dpkg-query >/dev/null 2>&1 || return 0
+  for package in "$@"; do
     if ! dpkg-query -W -f='${Status}' "$package" 2>/dev/null \
         | grep -q "install ok installed"; then
-      missing+=("$package")
+      echo "$package"
     fi
   done
-fi
+}
+
+# Whether this shell can install Debian packages (root, with apt-get).
+can_install() {
+  [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1
+}
+
+mapfile -t missing < <(missing_packages "${DEBIAN_PACKAGES[@]}")
 if [ ${#missing[@]} -gt 0 ]; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+  if can_install; then
     echo "setup: installing ${missing[*]}"
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" \
@@ -39,6 +51,22 @@ if [ ${#missing[@]} -gt 0 ]; then
   else
     echo "setup: missing Debian packages: ${missing[*]};" \
          "run as root: apt-get update && apt-get install ${missing[*]}" >&2
+  fi
+fi
+
+if [ -n "$(missing_packages "$BROWSER_PACKAGE")" ] \
+    && ! command -v "$BROWSER_PACKAGE" >/dev/null 2>&1; then
+  if can_install; then
+    echo "setup: installing $BROWSER_PACKAGE (for the browser tests)"
+    if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+           apt-get install -y -qq "$BROWSER_PACKAGE" >/dev/null; }; then
+      echo "setup: note: $BROWSER_PACKAGE could not be installed; the" \
+           "browser tests will be skipped" >&2
+    fi
+  else
+    echo "setup: note: $BROWSER_PACKAGE is not installed, so the browser" \
+         "tests will be skipped; as root: apt-get update &&" \
+         "apt-get install $BROWSER_PACKAGE" >&2
   fi
 fi
 
