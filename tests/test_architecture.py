@@ -31,7 +31,7 @@ SCRIPTS = REPOSITORY / "scripts"
 
 COMMAND_LINES = ("scripts/diagnose_map.py", "scripts/learn_observation_model.py", "scripts/learn_policy.py",
                  "scripts/make_models.py", "scripts/render_diagram.py", "scripts/run_experiment.py",
-                 "scripts/simulate.py")
+                 "scripts/simulate.py", "scripts/train_gaze_policy.py")
 
 FLOORS = (
     ("gazedrake",),

@@ -220,6 +220,12 @@ class GazeAllocationEnv(gymnasium.Env):
         self._placed = 0
 
     @property
+    def layout(self) -> SpaceLayout:
+        """The shapes of the actions and observations (``gaze_observation``):
+        what a policy saved for numpy inference records."""
+        return self._layout
+
+    @property
     def decision_problem(self) -> GazeProblem | None:
         """The ``GazeProblem`` of the decision awaiting an action (None before
         ``reset`` and after the episode's end): what any gaze strategy would
