@@ -151,6 +151,7 @@ def _damaged_files(good, folder):
         (_rewritten(good, folder / "layer.npz", hidden_bias_1=np.zeros(3)), "does not take"),
         (_rewritten(good, folder / "actions.npz", search_points=np.array(4)), "observation shapes"),
         (_rewritten(good, folder / "activation.npz", activation=np.array("gelu")), "unknown activation"),
+        (_rewritten(good, folder / "metadata.npz", metadata=np.array("{not json")), "not what it should be"),
     ]
 
 

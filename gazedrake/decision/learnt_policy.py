@@ -131,8 +131,13 @@ class LearntPolicy:
             raise PolicyFileError(f"gaze policy file {path}: not a readable .npz ({error})") from None
         try:
             return cls._from_arrays(path, arrays)
+        except PolicyFileError:
+            raise
         except KeyError as error:
             raise PolicyFileError(f"gaze policy file {path}: damaged, it lacks {error.args[0]!r}") from None
+        except (ValueError, TypeError) as error:
+            raise PolicyFileError(f"gaze policy file {path}: damaged, an array is not what it should be "
+                                  f"({error})") from None
 
     @classmethod
     def _from_arrays(cls, path: Path, arrays: dict) -> "LearntPolicy":

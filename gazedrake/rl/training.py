@@ -21,6 +21,10 @@ never one of the studies' evaluation seeds (0, 1, ...; 15 trials per
 condition), so the learnt policy is compared on trials it never saw. The
 learning curve lists each episode's trial seed.
 
+The training episodes sample their actions; the saved policy plays the
+argmax. So every ``validate_every`` steps, and once at the end, the argmax
+plays ``VALIDATION_SEEDS`` (``_greedy_checks``), beside the curve.
+
 torch and the RL library are imported inside the functions that use them
 (the ``rl`` extra), so that the package imports without them.
 """
@@ -54,12 +58,12 @@ PPO_SETTINGS = {"n_steps": 1024, "batch_size": 256, "n_epochs": 10, "gamma": 0.9
                 "ent_coef": 0.01, "learning_rate": 3e-4}
 """MaskablePPO's settings: the library's defaults but ``n_steps`` (per
 environment: 2 environments gather 2,048 steps, about five 300 s episodes,
-per update), ``batch_size`` 256 (8 minibatches of an update) and a small
-entropy bonus (0.01) that keeps the gaze exploring while returns are
-sparse (one reward per object placed, about 40 a 300 s trial with
-random valid actions). gamma 0.99
-per decision (about 0.7 s each) looks about a minute ahead: the time an
-arm takes to place an object."""
+per update; the budget is rounded up to whole rollouts), ``batch_size``
+256 (8 minibatches of an update) and a small entropy bonus (0.01) that
+keeps the gaze exploring while rewards are sparse (one per object placed,
+about 40 in a 300 s trial of random valid actions). gamma 0.99 per
+decision (about 0.7 s each) looks about a minute ahead: the time an arm
+takes to place an object."""
 
 VALIDATION_SEEDS = (5_000, 5_001)
 """Trial seeds of the greedy checks during training (``_greedy_checks``):
@@ -141,8 +145,6 @@ def make_training_env(run: TrainingRun, env_index: int):
     """Environment ``env_index`` of the run, wrapped for the learner (the
     Monitor records each episode's return and length)."""
     from stable_baselines3.common.monitor import Monitor
-
-    import gazedrake.rl  # noqa: F401  registers the environment in a fresh process
 
     env = gymnasium.make(ENV_ID, duration=run.duration, decision_time=decision_time.ZERO, detector="projection",
                          grasp_sensitivity=run.sensitivity_of(env_index))
