@@ -10,6 +10,7 @@ strict: true
 nav:
   - Home: index.md
   - Set-up: setup.md
+  - Quickstart notebook: quickstart.md
   - Method: method.md
   - Premises: premises.md
   - Architecture: architecture.md
