@@ -18,6 +18,7 @@ nav:
   - Speed: speed.md
   - Robustness contract: robustness.md
   - Running on a cluster: cluster.md
+  - Gymnasium environment: gym.md
 
 validation:
   omitted_files: warn
