@@ -15,6 +15,7 @@ nav:
   - Premises: premises.md
   - Architecture: architecture.md
   - Studies: studies.md
+  - Results: results.md
   - Speed: speed.md
   - Robustness contract: robustness.md
   - Running on a cluster: cluster.md
