@@ -10,13 +10,16 @@ strict: true
 nav:
   - Home: index.md
   - Set-up: setup.md
+  - Quickstart notebook: quickstart.md
   - Method: method.md
   - Premises: premises.md
   - Architecture: architecture.md
   - Studies: studies.md
+  - Results: results.md
   - Speed: speed.md
   - Robustness contract: robustness.md
   - Running on a cluster: cluster.md
+  - Gymnasium environment: gym.md
 
 validation:
   omitted_files: warn
