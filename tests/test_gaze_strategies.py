@@ -319,13 +319,7 @@ def test_a_search_point_counts_only_the_unseen_objects_of_the_cells_in_its_view(
 
 # --- every strategy ---------------------------------------------------------------------
 
-POSED_HERE = sorted(n for n in strategy_names() if not strategy_entry(n).scripted and n != "learnt")
-"""The problem solvers this synthetic decision suits: the learnt policy is
-made for the scenario's five search points, not these three (its tests,
-tests/test_learnt_policy.py, pose it the environment's decisions)."""
-
-
-@pytest.mark.parametrize("name", POSED_HERE)
+@pytest.mark.parametrize("name", sorted(n for n in strategy_names() if not strategy_entry(n).scripted))
 def test_every_strategy_answers_a_gaze_choice_with_a_plain_log(q, model, name):
     beliefs = [_belief(0, (0.35, -0.3), 0.01, kind="container"), _belief(2, (0.45, -0.1), 0.015)]
     arms = [ArmOutlook("right", TO_GRASP, 2), ArmOutlook("left", IDLE, needs_search=True)]

@@ -1,6 +1,6 @@
 """The learnt gaze policy run with numpy (``decision.learnt_policy``): its
 forward pass against a readable one, its mask, its refusal of a wrong
-file, and the registered "learnt" strategy in a trial. One test compares
+file, and the smoke-trained policy of tests/data as a strategy in a trial. One test compares
 the numpy forward with Stable-Baselines3's own; it needs the rl extra and
 is skipped without it."""
 
@@ -13,16 +13,22 @@ from conftest import deterministic_scenario
 
 from gazedrake.decision.gaze_observation import OBSERVATION_FEATURES, SpaceLayout
 from gazedrake.decision.learnt_policy import (
-    DEFAULT_POLICY_FILE,
     FLAT_KEYS,
     LearntPolicy,
+    LearntStrategy,
     PolicyFileError,
     flatten_observation,
     save_policy,
 )
-from gazedrake.decision.strategies import strategy_entry
+from gazedrake.decision.strategies import StrategyEntry, registered_strategy
 from gazedrake.repository import RepositoryPath
 from gazedrake.trial import RunTrial
+
+SMOKE_POLICY_FILE = "tests/data/gaze_policy_smoke.npz"
+"""A policy trained for a few thousand steps (scripts/train_gaze_policy.py
+--steps 4096 --seed 0): the pipeline's output end to end, not a result;
+its argmax places nothing. No learnt strategy is registered until a real
+training run gives one."""
 
 LAYOUT = SpaceLayout(object_slots=10, search_points=5, duration=300.0)
 """The environment's layout on the paper's scenario."""
@@ -170,21 +176,21 @@ def test_a_policy_refuses_an_observation_of_another_layout(tmp_path):
         policy(observation, np.ones(15, np.int8))
 
 
-def test_the_committed_policy_is_labelled_for_what_it_is():
-    """Until the real training run replaces it, the committed policy is a
-    smoke-trained one, and says so in its file name and its metadata."""
-    policy = LearntPolicy.load(RepositoryPath(DEFAULT_POLICY_FILE))
-    assert policy.label == "smoke" and "smoke" in DEFAULT_POLICY_FILE
+def test_the_smoke_policy_says_what_it_is_and_was_trained_off_the_studies_seeds():
+    policy = LearntPolicy.load(RepositoryPath(SMOKE_POLICY_FILE))
+    assert policy.label == "smoke"
     assert policy.layout == LAYOUT
     assert policy.metadata["trial_seeds_from"] >= 15   # never the studies' evaluation seeds
-    assert strategy_entry("learnt").parameters["model_file"] == DEFAULT_POLICY_FILE
 
 
-def test_the_registered_learnt_strategy_runs_a_30_s_trial():
+def test_a_learnt_policy_registered_as_a_strategy_runs_a_30_s_trial():
+    entry = StrategyEntry("learnt", LearntStrategy, "the smoke-trained policy", in_fig5=False,
+                          parameters={"model_file": SMOKE_POLICY_FILE})
     scenario = deterministic_scenario(seconds_per_trial=30.0)
     scenario.arbiter.strategy = "learnt"
     scenario.perception.detector = "projection"
-    result = RunTrial(scenario)
+    with registered_strategy(entry):
+        result = RunTrial(scenario)
     decisions = result.log.of_kind("decision")
     assert len(decisions) >= 20
     assert all(decision["values"]["strategy"] == "learnt" for decision in decisions)

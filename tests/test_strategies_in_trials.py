@@ -5,18 +5,10 @@ import numpy as np
 import pytest
 from conftest import deterministic_scenario
 
-from gazedrake.decision.learnt_policy import DEFAULT_POLICY_FILE, LearntPolicy
 from gazedrake.decision.strategies import strategy_names
-from gazedrake.repository import RepositoryPath
 from gazedrake.trial import RunTrial
 
-SMOKE_POLICY = LearntPolicy.load(RepositoryPath(DEFAULT_POLICY_FILE)).label == "smoke"
-"""Whether the committed learnt policy is the smoke-trained one: a few
-thousand steps leave its argmax on one search point, so it places nothing
-(tests/test_learnt_policy.py runs it in a trial); the trained one is held
-to what every strategy is."""
-
-MOVING_STRATEGIES = [name for name in strategy_names() if name != "static" and not (name == "learnt" and SMOKE_POLICY)]
+MOVING_STRATEGIES = [name for name in strategy_names() if name != "static"]
 """The static gaze never sees a container (the premise of
 test_setup_premises: one fixation cannot serve both arms, nor, from the
 table centre, either arm's container), so it cannot place anything."""

@@ -42,11 +42,6 @@ POLICY_FORMAT_VERSION = 1
 """Written into every policy file and checked on loading: a file of another
 format or version is refused, naming it."""
 
-DEFAULT_POLICY_FILE = "models/gaze_policy_smoke.npz"
-"""The committed learnt policy (relative to the repository): a smoke-trained
-one (a few thousand steps, to check the pipeline end to end) until the
-real training run replaces it."""
-
 FLAT_KEYS = tuple(OBSERVATION_FEATURES)
 """The observation's keys in the order they are flattened: entities, arms,
 search points, clock; each key's array in C order (row by row)."""
@@ -233,7 +228,7 @@ class LearntStrategy(PolicyStrategy):
 
     deliberates = False
 
-    def __init__(self, *, model_file: str = DEFAULT_POLICY_FILE):
+    def __init__(self, *, model_file: str):
         policy = LearntPolicy.load(RepositoryPath(model_file))
         super().__init__(policy=policy, duration=policy.layout.duration,
                          object_slots=policy.layout.object_slots, name="learnt")

@@ -27,7 +27,6 @@ from gazedrake.arm_model.qmdp import ArmModel
 from gazedrake.decision import gaze_strategies as gs
 from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.gaze_strategies import GazeChoice, GazeProblem
-from gazedrake.decision.learnt_policy import DEFAULT_POLICY_FILE, LearntStrategy
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import CONTAINER_BOUNDING_RADIUS, SIDES
 from gazedrake.world.scene_models import OBJECT_RADIUS
@@ -174,9 +173,6 @@ for _entry in (
                   "Sprague and Ballard (2003): the goal module of largest loss from uncertainty",
                   colour="tab:red", fixation_time_field="sprague_ballard_fixation_time"),
     StrategyEntry("static", gs.StaticStrategy, "always the table centre"),
-    StrategyEntry("learnt", LearntStrategy, "a policy learnt by RL (MaskablePPO), run with numpy; for now a "
-                  "smoke-trained one, no result", colour="black", in_fig5=False,
-                  parameters={"model_file": DEFAULT_POLICY_FILE}),
     StrategyEntry("arm_targets", ArmTargetsStrategy, "scripted: each arm's target in turn", colour="tab:olive",
                   in_fig5=False, scripted=True),
 ):
