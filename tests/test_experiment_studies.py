@@ -13,7 +13,7 @@ from conftest import REPOSITORY, load_script
 
 from gazedrake import scenario as scenario_module
 from gazedrake.decision import decision_time
-from gazedrake.decision.strategies import fig5_strategies, strategy_names
+from gazedrake.decision.strategies import fig5_strategies, strategy_entry, strategy_names
 from gazedrake.experiment import hand_eye, specs, studies
 from gazedrake.experiment.figures import map_figure
 from gazedrake.experiment.statistics import map_cells
@@ -370,11 +370,13 @@ def test_fig5_runs_a_condition_charged_nothing_once():
     built = specs.ConditionGrid(trials=2).fig5(["zero", "paper"])
     at = {(s.condition, s.level) for s in built}
     for strategy in fig5_strategies():
-        charged = specs.deliberates(strategy)
+        charged = specs.charged_under_paper(strategy)
         assert ((strategy, "paper") in at) == charged
         assert (strategy, "zero") in at
     assert (specs.ORACLE_CONDITION, "paper") in at     # reward: charged
-    assert not specs.deliberates("random") and specs.deliberates("reward")
+    assert not specs.charged_under_paper("random") and specs.charged_under_paper("reward")
+    # Sprague and Ballard's gaze does not deliberate, but "paper" charges its 0.3 s fixation
+    assert not strategy_entry("sprague_ballard").deliberates and ("sprague_ballard", "paper") in at
     measured = specs.ConditionGrid(trials=1).fig5(["zero", "measured"])
     assert ("random", "measured") in {(s.condition, s.level)
                                       for s in measured}

@@ -213,20 +213,22 @@ DEFAULT_MODEL_NOISE = 1.0
 (``learn_observation_model.py``'s default)."""
 
 
-def deliberates(strategy: str) -> bool:
-    """Whether the strategy is charged the paper's decision time (its
-    class's ``deliberates``)."""
-    return strategy_entry(strategy).deliberates
+def charged_under_paper(strategy: str) -> bool:
+    """Whether the "paper" mode charges ``strategy`` a decision time: the
+    paper's 0.5 s if it deliberates, its own fixed fixation duration if its
+    entry names one (Sprague and Ballard's; ``arbiter.paper_charge``)."""
+    entry = strategy_entry(strategy)
+    return entry.deliberates or bool(entry.fixation_time_field)
 
 
 def charged_nothing(strategy: str, level) -> bool:
     """Whether a decision-time level charges ``strategy`` no time at all:
-    "zero", and the paper's charge for a strategy that does not deliberate
-    (the arbiter charges it 0 s). Every such level gives the strategy the
-    same trials, bit for bit."""
+    "zero", and the paper's charge for a strategy ``charged_under_paper``
+    does not charge (the arbiter charges it 0 s). Every such level gives
+    the strategy the same trials, bit for bit."""
     text = level_text(level)
     return text == decision_time.ZERO or (text == decision_time.PAPER
-                              and not deliberates(strategy))
+                              and not charged_under_paper(strategy))
 
 
 def run_level(strategy: str, level, levels):
