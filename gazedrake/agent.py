@@ -211,7 +211,7 @@ def container_views(scenario, points) -> dict:
     is seen clear of the image border (``projection.box_seen_whole``). A
     search for a container never seen counts these views only; a test of
     the box's corners against the frustum from the current eye passed one
-    whose blob the border cuts (README, "Stalls found by the studies")."""
+    whose blob the border cuts (docs/results.md, "Stalls found by the studies")."""
     camera = scenario.camera
     intrinsics = intrinsics_from_camera_config(camera)
     poses = [eye_pose_world(solve_head_angles(point)) for point in points]

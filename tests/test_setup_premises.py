@@ -268,7 +268,7 @@ def _container_fraction_with_palm_at(offset_xy) -> float:
 
 
 def test_a_palm_over_its_container_hides_it_when_off_toward_the_eye():
-    """The hand-occlusion defect (README, "Known defects"): a palm at
+    """The hand-occlusion defect (docs/results.md, "Known defects"): a palm at
     release height over the container's centre leaves it seen (78% of the
     box's pixels when measured), but one 4 cm toward the table's centre
     line, between the eye and the container, where a container belief

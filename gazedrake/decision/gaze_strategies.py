@@ -191,7 +191,7 @@ class GazeProblem:
         ``object_radius`` (``container_radius``) wholly inside the view.
         The triangulation drops a blob the image border cuts, so an
         imagined sighting of an entity half in view would promise an
-        estimate that never comes (README, "Stalls found by the studies")."""
+        estimate that never comes (docs/results.md, "Stalls found by the studies")."""
         seen = np.empty((self.candidates.shape[0], len(self.beliefs)), dtype=bool)
         containers = self.entity_ids < OBJECT_ENTITY_START
         for kind, radius in ((containers, self.container_radius), (~containers, self.object_radius)):

@@ -14,7 +14,7 @@ decision time), a one-line summary for the scripts' help, its colour in
 the figures, whether the Fig. 5 study runs it, and the arbiter field that
 holds the least time its looks hold the eyes, if any. The Scenario's
 check, the scripts, the studies and the figures read it; adding a strategy
-is its class, its test, one entry here and the README.
+is its class, its test, one entry here and its line in the manual (docs/method.md).
 """
 
 import contextlib

@@ -1,5 +1,5 @@
 """Stalled arms, read from trial event logs: the signatures of the faults
-the studies found (README, "Stalls found by the studies, and their
+the studies found (docs/results.md, "Stalls found by the studies, and their
 fixes", and "Known defects"), in which a look expected to show an entity
 brings no sighting and the same look is chosen again, or a confidently
 wrong belief sends an arm to the same wrong place again and again.

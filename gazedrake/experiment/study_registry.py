@@ -4,7 +4,7 @@ takes, where its output goes and which small result files it writes.
 ``scripts/run_experiment.py`` is argument parsing over this registry and
 ``study_runs``; a new study is one ``Study`` entry here (its grid in
 ``specs``, its result files in ``studies`` if it has any), its test and
-the README.
+its page in the manual (docs/studies.md).
 """
 
 import dataclasses as dc
