@@ -16,7 +16,7 @@ from gazedrake.decision import decision_time
 from gazedrake.decision.strategies import fig5_strategies, strategy_entry, strategy_names
 from gazedrake.experiment import hand_eye, specs, studies
 from gazedrake.experiment.figures import map_figure
-from gazedrake.experiment.statistics import map_cells
+from gazedrake.experiment.statistics import family_tests, map_cells
 from gazedrake.perception.model.observation_model import read_learnt_setting
 
 
@@ -380,6 +380,49 @@ def test_fig5_runs_a_condition_charged_nothing_once():
     measured = specs.ConditionGrid(trials=1).fig5(["zero", "measured"])
     assert ("random", "measured") in {(s.condition, s.level)
                                       for s in measured}
+
+
+def test_the_learnt_study_runs_fig5s_grid_on_the_policys_detector_without_the_oracle():
+    built = specs.ConditionGrid().learnt()
+    at = {(s.condition, s.level) for s in built}
+    assert at == {(c, "zero") for c in specs.LEARNT_STUDY_STRATEGIES} | {
+        ("reward", "paper"), ("reward_horizon", "paper")}     # the others are charged nothing
+    assert len(built) == 8 * 2 * 15
+    assert all(seeds == list(range(15)) for seeds in _seeds_by_group(built).values())
+    scenario = specs.build_scenario(next(s for s in built if s.condition == "learnt"))
+    assert scenario.perception.detector == specs.LEARNT_DETECTOR == "projection"
+    assert scenario.arbiter.strategy == "learnt" and scenario.arbiter.decision_time == "zero"
+
+
+def _learnt_rows():
+    """The learnt study's trials: the learnt policy as trained 4 behind every
+    model-based strategy and baseline at 1 cm, level with them elsewhere;
+    its argmax 4 ahead at 2 cm."""
+    rng = np.random.default_rng(1)
+    built = specs.ConditionGrid(trials=8).learnt()
+    return [{"condition": s.condition, "strategy": s.strategy, "sensitivity": s.sensitivity,
+             "seed": s.seed, "factor": s.factor, "level": s.level, "status": "ok", "duration": 300.0,
+             "spec_id": s.key(), "overrides": json.dumps(list(s.overrides)),
+             "objects_placed": 40 + s.seed % 3 + int(rng.integers(0, 2))
+             - 4 * (s.condition == "learnt" and s.sensitivity == 0.01)
+             + 4 * (s.condition == "learnt_greedy" and s.sensitivity == 0.02)}
+            for s in built]
+
+
+def test_the_learnt_studys_family_is_each_play_of_the_policy_against_each_other_strategy(tmp_path):
+    studies.write_fig5(_learnt_rows(), tmp_path, "synthetic", focal=specs.LEARNT_FAMILY)
+    summary = (tmp_path / "summary.md").read_text()
+    assert "family of 32 comparisons" in summary
+    assert "(the focal strategies, learnt, learnt_greedy, against" in summary
+    tests = family_tests(studies.with_uncharged_copies(_learnt_rows()), focal=specs.LEARNT_FAMILY)
+    assert len(tests) == 32
+    others = ("reward", "reward_horizon", "random", "round_robin")
+    assert {(t["reference"], t["condition"], t["level"], t["sensitivity"]) for t in tests} == {
+        (learnt, other, level, cm) for learnt in ("learnt", "learnt_greedy") for other in others
+        for level in ("zero", "paper") for cm in (0.01, 0.02)}
+    found = {(t["reference"], t["sensitivity"]) for t in tests if t["p_holm"] < 0.05}
+    assert found == {("learnt", 0.01), ("learnt_greedy", 0.02)}
+    assert all(t["mean_difference"] < -3 for t in tests if (t["reference"], t["sensitivity"]) == ("learnt", 0.01))
 
 
 # --- the script: fig5 then hand_eye on its logs ----------------------------

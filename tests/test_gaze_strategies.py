@@ -26,6 +26,7 @@ from gazedrake.decision.gaze_strategies import (
     spawn_spread,
     uncertainty_reductions,
 )
+from gazedrake.decision.policy_strategy import PolicyStrategy
 from gazedrake.decision.strategies import strategy_entry, strategy_names
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.detection.field_of_view import camera_axes, in_field_of_view
@@ -49,6 +50,8 @@ TO_GRASP = ArmState(ArmPosition.ON_OBJECT, HandStatus.EMPTY, TableStatus.OBJECTS
 TO_RELEASE = ArmState(ArmPosition.ON_CONTAINER, HandStatus.GRASPING, TableStatus.OBJECTS_ON_TABLE)
 IDLE = ArmState(ArmPosition.ON_TABLE, HandStatus.EMPTY, TableStatus.EMPTY)
 SEARCH = np.array([[0.45, 0.0, 0.0], [0.4, -0.25, 0.0], [0.4, 0.25, 0.0]])
+FIVE_SEARCH = np.vstack([SEARCH, [[0.5, -0.2, 0.0], [0.5, 0.2, 0.0]]])
+"""As many search points as the paper's scenario has, which a learnt policy's layout needs."""
 
 
 def _region(y_low, y_high):
@@ -323,8 +326,11 @@ def test_a_search_point_counts_only_the_unseen_objects_of_the_cells_in_its_view(
 def test_every_strategy_answers_a_gaze_choice_with_a_plain_log(q, model, name):
     beliefs = [_belief(0, (0.35, -0.3), 0.01, kind="container"), _belief(2, (0.45, -0.1), 0.015)]
     arms = [ArmOutlook("right", TO_GRASP, 2), ArmOutlook("left", IDLE, needs_search=True)]
-    problem = _problem(q, model, arms, beliefs, staleness={"right": 1.0, "left": np.inf})
-    choice = strategy_entry(name).strategy_class().decide(problem)
+    entry = strategy_entry(name)
+    # a learnt policy answers problems of its training's layout only: the paper's five search points
+    search = FIVE_SEARCH if issubclass(entry.strategy_class, PolicyStrategy) else SEARCH
+    problem = _problem(q, model, arms, beliefs, staleness={"right": 1.0, "left": np.inf}, search=search)
+    choice = entry.build().decide(problem)
     assert isinstance(choice, GazeChoice) and choice.point.shape == (3,)
     candidate = choice.values["candidate"]
     np.testing.assert_array_equal(choice.point, problem.candidates[candidate])

@@ -1,6 +1,7 @@
 """The learnt gaze policy run with numpy (``decision.learnt_policy``): its
 forward pass against a readable one, its mask, its refusal of a wrong
-file, and the smoke-trained policy of tests/data as a strategy in a trial. One test compares
+file, the smoke-trained policy of tests/data as a strategy in a trial, and the
+registered "learnt" strategy's policy of models/ in a trial. One test compares
 the numpy forward with Stable-Baselines3's own; it needs the rl extra and
 is skipped without it."""
 
@@ -20,15 +21,14 @@ from gazedrake.decision.learnt_policy import (
     flatten_observation,
     save_policy,
 )
-from gazedrake.decision.strategies import StrategyEntry, registered_strategy
+from gazedrake.decision.strategies import LEARNT_POLICY_FILE, StrategyEntry, registered_strategy, strategy_entry
 from gazedrake.repository import RepositoryPath
 from gazedrake.trial import RunTrial
 
 SMOKE_POLICY_FILE = "tests/data/gaze_policy_smoke.npz"
 """A policy trained for a few thousand steps (scripts/train_gaze_policy.py
 --steps 4096 --seed 0): the pipeline's output end to end, not a result;
-its argmax places nothing. No learnt strategy is registered until a real
-training run gives one."""
+its argmax places nothing."""
 
 LAYOUT = SpaceLayout(object_slots=10, search_points=5, duration=300.0)
 """The environment's layout on the paper's scenario."""
@@ -123,6 +123,28 @@ def test_a_policy_is_deterministic_and_an_all_zero_mask_is_refused(tmp_path):
         policy(observation, np.zeros(LAYOUT.actions, np.int8))
 
 
+def _softmax(logits):
+    weights = [math.exp(value - max(logits)) for value in logits]
+    return [w / sum(weights) for w in weights]
+
+
+def test_a_sampled_action_follows_the_masked_softmax_of_the_logits_and_repeats_with_its_generator(tmp_path):
+    rng = np.random.default_rng(4)
+    policy = LearntPolicy.load(_random_policy(tmp_path / "policy.npz", rng))
+    observation, mask = _random_observation(rng), _random_mask(rng)
+    valid = np.flatnonzero(mask)
+    expected = _softmax([float(policy.logits(observation)[a]) for a in valid])
+    np.testing.assert_allclose(policy.probabilities(observation, mask)[valid], expected, rtol=1e-12)
+    draws = [policy.sample(observation, mask, np.random.default_rng(seed)) for seed in range(4000)]
+    assert set(draws) <= set(valid.tolist())                     # never a masked action
+    counts = np.array([draws.count(a) for a in valid])
+    bound = 5 * np.sqrt(4000 * np.array(expected) * (1 - np.array(expected))) + 1
+    assert np.all(np.abs(counts - 4000 * np.array(expected)) <= bound)
+    assert draws[:50] == [policy.sample(observation, mask, np.random.default_rng(seed)) for seed in range(50)]
+    with pytest.raises(ValueError, match="no valid action"):
+        policy.sample(observation, np.zeros(LAYOUT.actions, np.int8), rng)
+
+
 def _rewritten(source, path, **changes):
     """A copy of the policy file ``source`` at ``path`` with arrays changed
     (a value of None removes the array)."""
@@ -183,18 +205,50 @@ def test_the_smoke_policy_says_what_it_is_and_was_trained_off_the_studies_seeds(
     assert policy.metadata["trial_seeds_from"] >= 15   # never the studies' evaluation seeds
 
 
-def test_a_learnt_policy_registered_as_a_strategy_runs_a_30_s_trial():
-    entry = StrategyEntry("learnt", LearntStrategy, "the smoke-trained policy", in_fig5=False,
-                          parameters={"model_file": SMOKE_POLICY_FILE})
+def _30_s_projection_trial(strategy: str):
     scenario = deterministic_scenario(seconds_per_trial=30.0)
-    scenario.arbiter.strategy = "learnt"
+    scenario.arbiter.strategy = strategy
     scenario.perception.detector = "projection"
-    with registered_strategy(entry):
-        result = RunTrial(scenario)
+    result = RunTrial(scenario)
     decisions = result.log.of_kind("decision")
     assert len(decisions) >= 20
-    assert all(decision["values"]["strategy"] == "learnt" for decision in decisions)
     assert result.summary["duration"] == 30.0
+    return result, decisions
+
+
+def test_a_learnt_policy_registered_as_a_strategy_runs_a_30_s_trial():
+    entry = StrategyEntry("smoke_policy", LearntStrategy, "the smoke-trained policy", in_fig5=False,
+                          parameters={"model_file": SMOKE_POLICY_FILE})
+    with registered_strategy(entry):
+        _, decisions = _30_s_projection_trial("smoke_policy")
+    assert all(decision["values"]["strategy"] == "learnt" for decision in decisions)
+
+
+def test_the_registered_learnt_strategies_play_the_trained_policy_of_models_off_the_studies_seeds():
+    sampled, greedy = strategy_entry("learnt"), strategy_entry("learnt_greedy")
+    assert not sampled.in_fig5 and not sampled.deliberates and not greedy.in_fig5
+    assert sampled.parameters == {"model_file": LEARNT_POLICY_FILE, "sampled": True}
+    assert greedy.parameters == {"model_file": LEARNT_POLICY_FILE}
+    policy = LearntPolicy.load(RepositoryPath(LEARNT_POLICY_FILE))
+    assert policy.label == "" and policy.layout == LAYOUT
+    assert policy.metadata["env_steps"] >= 300_000
+    assert policy.metadata["trial_seeds_from"] >= 15   # never the studies' evaluation seeds (0-14)
+    for name in ("learnt", "learnt_greedy"):
+        result, decisions = _30_s_projection_trial(name)
+        assert all(decision["values"]["strategy"] == "learnt" for decision in decisions)
+        assert result.summary["objects_placed"] >= 1
+
+
+def test_a_sampled_policy_plays_the_same_trial_from_the_same_seed_and_another_than_its_argmax():
+    entries = [StrategyEntry(f"smoke_{play}", LearntStrategy, "the smoke-trained policy", in_fig5=False,
+                             parameters={"model_file": SMOKE_POLICY_FILE, "sampled": play == "sampled"})
+               for play in ("sampled", "greedy")]
+    with registered_strategy(entries[0]), registered_strategy(entries[1]):
+        first, again, greedy = (_30_s_projection_trial(name)[1]
+                                for name in ("smoke_sampled", "smoke_sampled", "smoke_greedy"))
+    actions = [[decision["values"]["action"] for decision in run] for run in (first, again, greedy)]
+    assert actions[0] == actions[1]
+    assert actions[0] != actions[2]
 
 
 def test_the_numpy_forward_is_stable_baselines3s_forward(tmp_path):

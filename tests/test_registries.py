@@ -140,6 +140,6 @@ def test_every_registered_study_builds_its_grid():
         assert specs and all(s.seed == 0 for s in specs), name
     assert {s.name for s in registry.chosen_studies("all")} == {"paper", "noise", "fov", "decision_time"}
     users = registry.flag_users()
-    assert users["report_only"] == ("fig5", "map", "goals")
+    assert users["report_only"] == ("fig5", "map", "goals", "learnt")
     assert users["values"] == ("noise", "fov", "decision_time", "all")
     assert set(users["no_oracle"]) == {"fig5", "hand_eye", "paper", "all"}

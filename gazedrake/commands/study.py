@@ -2,7 +2,7 @@
 
 Usage (``gazedrake study`` takes the same arguments):
     python scripts/run_experiment.py
-        --study fig5|map|hand_eye|goals|paper|noise|fov|decision_time|all
+        --study fig5|map|hand_eye|goals|learnt|paper|noise|fov|decision_time|all
         [--trials N] [--duration S] [--workers W] [--scheduler ADDRESS]
         [--output DIR] [--results DIR] [--seed N]
         [--extra-strategies NAME ...] [--no-oracle] [--sensitivities M ...]
@@ -41,6 +41,12 @@ results/<study>):
                    deterministic per-strategy decision time; its summary
                    also tests each strategy's value-chosen goals against
                    its nearest ones.
+    learnt         the learnt gaze policy ("learnt") against reward,
+                   reward_horizon, random and round_robin (or --strategies)
+                   at 1 and 2 cm, 15 trials of 300 s, under zero decision
+                   time and the paper's charge, with the projection
+                   detector it was trained on; its family of tests is the
+                   learnt policy against each of the others.
 
 Other studies (their files stay in the output folder):
     paper          the paper's comparison (section III, Fig. 5): reward,
@@ -71,7 +77,7 @@ Holm-corrected p over the study's family), a figure (paper: objects
 placed per strategy grouped by sensitivity, as Fig. 5; sweeps: objects
 placed against the swept value), logs/ (each trial's event log, gzipped
 JSON) and base_scenario.yaml. Prints the Markdown table at the end.
---report-only (fig5, map, goals) rewrites the result files from the results.csv
+--report-only (fig5, map, goals, learnt) rewrites the result files from the results.csv
 in --results without running a trial.
 
 Repeated --set texts apply in order (the later --set wins for a field both
@@ -184,8 +190,8 @@ def _parser(prog):
     parser.add_argument("--strategies", nargs="+", choices=strategy_names(),
                         metavar="NAME",
                         help="strategies of a sweep or map (default reward "
-                        "random round_robin), or a subset of fig5's or "
-                        "goals'")
+                        "random round_robin), or a subset of fig5's, "
+                        "goals' or learnt's")
     parser.add_argument("--sensitivities", nargs="+",
                         type=bounded(float, *field_range("task.grasp_sensitivity")[:2]),
                         metavar="M", help="grasp sensitivities in m "
@@ -216,7 +222,7 @@ def _parser(prog):
                         "cells lack (each learnt at its cell's detector, "
                         "field of view and noise), then exit")
     parser.add_argument("--results", type=output_path,
-                        help="fig5/map/hand_eye: folder of the small result "
+                        help="fig5/map/hand_eye/goals/learnt: folder of the small result "
                         "files (default results/<study>)")
     parser.add_argument("--scenario", type=input_path,
                         default=DEFAULT_SCENARIO_FILE,
@@ -230,7 +236,7 @@ def _parser(prog):
     parser.add_argument("--no-logs", action="store_true",
                         help="do not keep each trial's event log")
     parser.add_argument("--report-only", action="store_true",
-                        help="fig5/map/goals: rewrite the result files from the "
+                        help="fig5/map/goals/learnt: rewrite the result files from the "
                         "results.csv in --results (default results/<study>) "
                         "without running any trial")
     parser.add_argument("--no-progress", action="store_true")

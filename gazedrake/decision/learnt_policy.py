@@ -18,9 +18,12 @@ neither torch nor the RL library:
   its action layer: the logits of the actions.
 
 The action is the masked argmax of the logits (the lowest action among
-equal ones), the deterministic choice of the trained policy, so that a
-trial of the learnt strategy is a pure function of its seed like every
-other's. The value network is not saved: inference does not need it.
+equal ones), the trained policy's deterministic choice; or, played as
+trained (``LearntStrategy(sampled=True)``), a draw from the masked
+softmax of the logits with the decision's own seeded generator
+(``GazeProblem.rng``). Either way a trial of the learnt strategy is a
+pure function of its seed like every other's. The value network is not
+saved: inference does not need it.
 
 ``metadata`` (JSON text in the file) says how the policy was made: the
 training seed, budget, sensitivities, times, library versions, and its
@@ -200,6 +203,22 @@ class LearntPolicy:
             raise ValueError("no valid action: the mask is all zeros")
         return int(np.argmax(np.where(valid, self.logits(observation), -np.inf)))
 
+    def probabilities(self, observation: dict, action_mask: np.ndarray) -> np.ndarray:
+        """(actions,) the policy's action distribution: the softmax of the
+        logits over the valid actions, zero on the masked ones, as
+        MaskablePPO samples it in training."""
+        valid = np.asarray(action_mask).astype(bool)
+        if not valid.any():
+            raise ValueError("no valid action: the mask is all zeros")
+        logits = np.where(valid, self.logits(observation), -np.inf)
+        weights = np.exp(logits - logits.max())
+        return weights / weights.sum()
+
+    def sample(self, observation: dict, action_mask: np.ndarray, rng: np.random.Generator) -> int:
+        """A valid action drawn from ``probabilities`` with ``rng``."""
+        probabilities = self.probabilities(observation, action_mask)
+        return int(rng.choice(probabilities.size, p=probabilities))
+
     def _refuse_observation(self, key: str, got: tuple, expected: tuple):
         raise ValueError(f"gaze policy {self.path} was trained on {key} of shape {expected}, this trial's is "
                          f"{got}: the scenario has other search points or object slots than its training had")
@@ -224,11 +243,19 @@ def _check_format(path: Path, arrays: dict) -> None:
 class LearntStrategy(PolicyStrategy):
     """The gaze strategy of a learnt policy: its observations laid out for
     the episode duration and object slots it was trained on. ``model_file``
-    relative to the repository, or absolute."""
+    relative to the repository, or absolute; ``sampled``: each action drawn
+    from the policy's distribution with the decision's seeded generator
+    (the policy as trained), else its masked argmax."""
 
     deliberates = False
 
-    def __init__(self, *, model_file: str):
+    def __init__(self, *, model_file: str, sampled: bool = False):
         policy = LearntPolicy.load(RepositoryPath(model_file))
         super().__init__(policy=policy, duration=policy.layout.duration,
                          object_slots=policy.layout.object_slots, name="learnt")
+        self._sampled = bool(sampled)
+
+    def _act(self, observation: dict, mask: np.ndarray, problem) -> int:
+        if self._sampled:
+            return self._policy.sample(observation, mask, problem.rng)
+        return self._policy(observation, mask)

@@ -47,9 +47,13 @@ class PolicyStrategy:
         layout = self._layout_of(problem)
         slot_of = self._slots.update(problem.entity_ids)
         mask = layout.action_mask(slot_of)
-        action = layout.checked_action(self._policy(layout.observe(problem, slot_of), mask.copy()), mask)
+        action = layout.checked_action(self._act(layout.observe(problem, slot_of), mask.copy(), problem), mask)
         candidate = layout.candidate_of_action(action, problem, slot_of)
         return candidate_choice(problem, candidate, {"strategy": self._name, "action": action})
+
+    def _act(self, observation: dict, mask: np.ndarray, problem: GazeProblem) -> int:
+        """The policy's action for one decision's observation and mask."""
+        return self._policy(observation, mask)
 
     def _layout_of(self, problem: GazeProblem) -> SpaceLayout:
         """The trial's layout, made at its first decision (when the number

@@ -27,6 +27,7 @@ from gazedrake.arm_model.qmdp import ArmModel
 from gazedrake.decision import gaze_strategies as gs
 from gazedrake.decision.decision_inputs import DecisionInputs
 from gazedrake.decision.gaze_strategies import GazeChoice, GazeProblem
+from gazedrake.decision.learnt_policy import LearntStrategy
 from gazedrake.random_streams import stream_rng
 from gazedrake.task_model import CONTAINER_BOUNDING_RADIUS, SIDES
 from gazedrake.world.scene_models import OBJECT_RADIUS
@@ -175,6 +176,22 @@ for _entry in (
     StrategyEntry("static", gs.StaticStrategy, "always the table centre"),
     StrategyEntry("arm_targets", ArmTargetsStrategy, "scripted: each arm's target in turn", colour="tab:olive",
                   in_fig5=False, scripted=True),
+):
+    register_strategy(_entry)
+del _entry
+
+LEARNT_POLICY_FILE = "models/gaze_policy_1cm+2cm_300k_seed0.npz"
+"""The learnt gaze policy every user can run, as trained ("learnt") or by
+its argmax ("learnt_greedy"): MaskablePPO, 300,000 gaze decisions on the
+projection detector at 1 and 2 cm, training seed 0
+(``scripts/train_gaze_policy.py --steps 300000 --seed 0 --sensitivity
+0.01 0.02``; its curve and times beside it)."""
+
+for _entry in (
+    StrategyEntry("learnt", LearntStrategy, "a gaze policy learnt by MaskablePPO, its actions sampled as in training",
+                  colour="black", in_fig5=False, parameters={"model_file": LEARNT_POLICY_FILE, "sampled": True}),
+    StrategyEntry("learnt_greedy", LearntStrategy, "the same learnt policy's most probable action",
+                  colour="tab:gray", in_fig5=False, parameters={"model_file": LEARNT_POLICY_FILE}),
 ):
     register_strategy(_entry)
 del _entry

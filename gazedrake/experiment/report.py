@@ -133,10 +133,11 @@ def study_facts(rows) -> list[str]:
 
 
 def markdown_report(rows, title: str = "Objects placed",
-                    value: str = "objects_placed", notes: str = "") -> str:
+                    value: str = "objects_placed", notes: str = "", focal=None) -> str:
     """The Markdown summary of a study (see the module docstring);
-    ``notes`` follow the study's facts."""
-    tests = family_tests(rows, value)
+    ``notes`` follow the study's facts; ``focal`` the family of its tests
+    (``family_tests``; None: ``FOCAL_COMPARISONS``)."""
+    tests = family_tests(rows, value, focal)
     parts = [f"# {title}", "", " ".join(study_facts(rows) + [notes]).strip(),
              "",
              markdown_table(condition_stats(rows, value)), ""]

@@ -180,6 +180,32 @@ class ConditionGrid:
                 for s in self._specs(strategy, strategy, [timing, task], GOALS_FACTOR, level)]
 
 
+    def learnt(self, strategies=None) -> list[TrialSpec]:
+        """The learnt gaze policy against the model-based strategies and the
+        paper's baselines (``LEARNT_STUDY_STRATEGIES``, or ``strategies``):
+        Fig. 5's grid without the oracle, under both decision-time
+        conditions, with the detector the policy was trained on
+        (``LEARNT_DETECTOR``). The grid's own ``strategies`` are not used."""
+        grid = dc.replace(self, overrides=self.overrides + (f"perception: {{detector: {LEARNT_DETECTOR}}}",))
+        return grid.fig5(strategies=strategies or LEARNT_STUDY_STRATEGIES, oracle=False)
+
+
+LEARNT_STUDY_STRATEGIES = ("learnt", "learnt_greedy", "reward", "reward_horizon", "random", "round_robin")
+"""The learnt study's strategies: the learnt policy as trained and by its
+argmax, the paper's rule and its horizon extension, the paper's
+baselines."""
+
+LEARNT_DETECTOR = "projection"
+"""The detector the learnt policy was trained with, and so the learnt
+study's."""
+
+LEARNT_FAMILY = {learnt: LEARNT_STUDY_STRATEGIES[2:] for learnt in LEARNT_STUDY_STRATEGIES[:2]}
+"""The learnt study's declared family of primary tests: each way of
+playing the learnt policy against each model-based strategy and
+baseline of the study, at 1 and 2 cm, under both decision-time conditions
+(32 two-tailed Welch tests, Holm over them)."""
+
+
 GOALS_STRATEGIES = ("reward", "reward_horizon", "sprague_ballard", "random", "round_robin")
 """The gaze strategies of the goals study: the paper's rule, its horizon
 extension, Sprague and Ballard's, and the paper's baselines."""

@@ -92,14 +92,15 @@ def shared_trials_text(rows) -> str:
         "both." for (ran, level), conditions in sorted(shared.items()))
 
 
-def write_fig5(rows, folder: Path, title: str, trial_csv: bool = True) -> list[Path]:
+def write_fig5(rows, folder: Path, title: str, trial_csv: bool = True, focal=None) -> list[Path]:
     """summary.md (the study's tables, per decision-time condition, with
     every condition charged nothing reported under every level that
     charges it nothing), one Fig. 5-style figure per decision-time
-    condition, results.csv (the trials that ran)."""
+    condition, results.csv (the trials that ran). ``focal``: the family of
+    its tests (None: ``statistics.FOCAL_COMPARISONS``)."""
     folder.mkdir(parents=True, exist_ok=True)
     reported = with_uncharged_copies(rows)
-    tests = family_tests(reported)
+    tests = family_tests(reported, focal=focal)
     figures = []
     for level in _levels(reported):
         subset = [r for r in reported if r["level"] == level]
@@ -111,7 +112,7 @@ def write_fig5(rows, folder: Path, title: str, trial_csv: bool = True) -> list[P
                    f"{title}, decision time: {level}")
         figures.append(figure)
     report = markdown_report(reported, title=title,
-                             notes=shared_trials_text(reported))
+                             notes=shared_trials_text(reported), focal=focal)
     report += "\n" + "\n".join(f"![{p.stem}]({p.name})" for p in figures)
     write_whole(folder / "summary.md", report + "\n")
     if trial_csv:   # not by a report of the file itself (--report-only)

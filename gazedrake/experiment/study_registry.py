@@ -81,6 +81,10 @@ class Study:
     """The folder under out/experiments it writes (default its name)."""
 
     summary_name: str = "summary.md"
+    focal: dict | None = None
+    """The family of its tests (``statistics.family_tests``' ``focal``;
+    None: ``statistics.FOCAL_COMPARISONS``)."""
+
     in_all: bool = False
     """Whether ``--study all`` runs it."""
 
@@ -171,6 +175,12 @@ def _goals_specs(request: StudyRequest, _fov) -> list[TrialSpec]:
                          duration=request.duration).goals(request.strategies)
 
 
+def _learnt_specs(request: StudyRequest, _fov) -> list[TrialSpec]:
+    return ConditionGrid(sensitivities=tuple(request.sensitivities or PAPER_SENSITIVITIES),
+                         trials=request.trials, base_seed=request.seed,
+                         duration=request.duration).learnt(request.strategies)
+
+
 def _map_specs(request: StudyRequest, base_fov) -> list[TrialSpec]:
     grid = request.grid(sensitivities=study_specs.DEFAULT_MAP_SENSITIVITIES)
     return grid.map(tuple(request.fovs or study_specs.map_fovs(base_fov())),
@@ -188,6 +198,14 @@ def _fig5_results(rows, request, output, trials) -> Path:
     folder = study("fig5").results_folder(request)
     studies.write_fig5(rows, folder, f"Objects correctly placed ({_length(request, trials)})",
                        trial_csv=output is not None)
+    return folder
+
+
+def _learnt_results(rows, request, output, trials) -> Path:
+    folder = study("learnt").results_folder(request)
+    studies.write_fig5(rows, folder, f"The learnt gaze policy against the model-based gaze "
+                       f"({_length(request, trials)}, {study_specs.LEARNT_DETECTOR} detector)",
+                       trial_csv=output is not None, focal=study_specs.LEARNT_FAMILY)
     return folder
 
 
@@ -242,6 +260,8 @@ for _study in (
     Study("hand_eye", _fig5_specs, frozenset({"no_oracle", "decision_times"}) | _RESULTS,
           write_results=_hand_eye_results, output_name="fig5", summary_name="summary_hand_eye.md"),
     Study("goals", _goals_specs, frozenset({"report_only"}) | _RESULTS, write_results=_goals_results),
+    Study("learnt", _learnt_specs, frozenset({"report_only"}) | _RESULTS, write_results=_learnt_results,
+          focal=study_specs.LEARNT_FAMILY),
     Study("paper", _paper_specs, frozenset({"extra_strategies", "no_oracle"}), figure=_paper_figure, in_all=True),
     Study("noise", _sweep_specs(ConditionGrid.noise, DEFAULT_NOISE_VALUES), frozenset({"values"}),
           figure=_sweep_figure("noise"), in_all=True),

@@ -111,7 +111,8 @@ def run_study(study: Study, request: StudyRequest, settings: RunSettings, base_y
                       retry_failed=settings.retry_failed, scheduler=settings.scheduler)
     wall = time.perf_counter() - start
     trials = trials_per_condition(rows)
-    report = markdown_report(rows, title=f"{study.name}: {trials} trials of {request.duration:g} s per condition")
+    report = markdown_report(rows, title=f"{study.name}: {trials} trials of {request.duration:g} s per condition",
+                             focal=study.focal)
     report += (f"\nWall time of this run: {wall:.0f} s on {where} ({len(specs)} trials in the study; "
                "trials already in results.csv were not run again).\n")
     write_whole(output / study.summary_name, report)
