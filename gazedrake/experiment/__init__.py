@@ -22,30 +22,32 @@ two-tailed unpaired t-tests. The modules, by concern:
 - ``report`` and ``figures``: the Markdown summary and the plots;
 - ``studies``: the result files of the fig5, map and hand_eye studies and the goals study;
 - ``hand_eye``: gaze and hand timing per reach from the trial logs.
+
+The names below are importable from the package itself
+(``gazedrake.experiment.run_trials``), each loaded from its module on first
+use, so that importing one module (the trial's ``hand_eye.look_bases``,
+say) does not import the statistics and their scipy.stats with it.
 """
 
-from gazedrake.experiment.report import markdown_report, write_markdown
-from gazedrake.experiment.results_file import COLUMNS, read_rows
-from gazedrake.experiment.runner import run_trials
-from gazedrake.experiment.specs import (
-                                        DEFAULT_DECISION_TIMES,
-                                        DEFAULT_FOV_VALUES,
-                                        DEFAULT_NOISE_VALUES,
-                                        ORACLE_CONDITION,
-                                        PAPER_SENSITIVITIES,
-                                        PAPER_STRATEGIES,
-                                        SPEC_FIELDS,
-                                        ConditionGrid,
-                                        TrialSpec,
-                                        build_scenario,
-)
-from gazedrake.experiment.statistics import condition_stats, mean_ci, paired_tests, welch_tests
-from gazedrake.experiment.worker import run_one
+import importlib
 
-__all__ = [
-    "COLUMNS", "DEFAULT_DECISION_TIMES", "DEFAULT_FOV_VALUES",
-    "DEFAULT_NOISE_VALUES", "ORACLE_CONDITION",
-    "PAPER_SENSITIVITIES", "PAPER_STRATEGIES", "SPEC_FIELDS",
-    "ConditionGrid", "TrialSpec", "build_scenario", "condition_stats",
-    "markdown_report", "mean_ci", "paired_tests", "read_rows", "run_one",
-    "run_trials", "welch_tests", "write_markdown"]
+_EXPORTS = {
+    **dict.fromkeys(("markdown_report", "write_markdown"), "report"),
+    **dict.fromkeys(("COLUMNS", "read_rows"), "results_file"),
+    "run_trials": "runner",
+    **dict.fromkeys(("DEFAULT_DECISION_TIMES", "DEFAULT_FOV_VALUES", "DEFAULT_NOISE_VALUES", "ORACLE_CONDITION",
+                     "PAPER_SENSITIVITIES", "PAPER_STRATEGIES", "SPEC_FIELDS", "ConditionGrid", "TrialSpec",
+                     "build_scenario"), "specs"),
+    **dict.fromkeys(("condition_stats", "mean_ci", "paired_tests", "welch_tests"), "statistics"),
+    "run_one": "worker",
+}
+"""Package-level name -> the module of this package that defines it."""
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"gazedrake.experiment.{module}"), name)
