@@ -20,8 +20,10 @@ the scenario check that refuses a model of another field of view.
 placed, options and idle seconds per arm, failed grasps, the share and
 targets of reward's fallback looks, the sightings' misfit under the model
 used; where the eyes went (looks at objects, distinct fixation points,
-sightings that repeat a pose); then what each search point shows at each field of view and how the
-default model differs from each matched one.
+sightings that repeat a pose); what the gaze did during the container
+loops (``stalls.container_loop_looks``); then what each search point
+shows at each field of view and how the default model differs from each
+matched one.
 """
 
 import argparse
@@ -36,6 +38,7 @@ import numpy as np
 
 from gazedrake.agent import search_points
 from gazedrake.experiment import map_diagnosis as diagnosis
+from gazedrake.experiment.stalls import container_loop_looks
 from gazedrake.perception.model.observation_model import ObservationModel
 from gazedrake.process_pool import spawned_pool
 from gazedrake.scenario import (
@@ -141,6 +144,7 @@ def _trial_rows(logs: Path) -> list[dict]:
                      "delays": diagnosis.discovery_delays(events, DURATION),
                      "shares": diagnosis.decision_shares(events, _search_points(scenario)),
                      "repeats": diagnosis.repeated_sightings(events),
+                     "container_loops": container_loop_looks(events),
                      "misfit": diagnosis.sighting_misfit(events, _model(models, used_file)),
                      "misfit_matched": None if matched is None else diagnosis.sighting_misfit(events, matched)})
     return rows
@@ -211,6 +215,22 @@ def _gaze_table(rows) -> list[str]:
             f"{sum(r['shares']['object_looks'] for r in group) / max(decisions, 1):.1%} | "
             f"{_mean(group, lambda r: r['shares']['distinct_points']):.0f} | {sightings / len(group):.0f} | "
             f"{sum(r['repeats']['repeats'] for r in group) / max(sightings, 1):.0%} |")
+    return lines
+
+
+def _container_table(rows) -> list[str]:
+    """Per condition: the container loops (``stalls.container_loop_looks``)
+    and what the gaze did during them."""
+    lines = ["| models | noise | sensitivity (cm) | fov (deg) | strategy | trials with a loop | loops | "
+             "seconds in loops | looks then | at the looping container | its blob in the image | "
+             "estimates of it |", "|" + "---|" * 12]
+    for (models, noise, sensitivity, fov, strategy), group in sorted(_by_condition(rows).items()):
+        loops = [r["container_loops"] for r in group]
+        total = {key: sum(loop[key] for loop in loops) for key in loops[0]}
+        lines.append(f"| {models} | {noise:g} | {sensitivity * 100:g} | {fov:g} | {strategy} | "
+                     f"{sum(loop['loops'] > 0 for loop in loops)} of {len(loops)} | {total['loops']} | "
+                     f"{total['seconds']:.0f} | {total['looks']} | {total['at_container']} | "
+                     f"{total['blob_seen']} | {total['estimates']} |")
     return lines
 
 
@@ -292,6 +312,8 @@ def analyse(args) -> int:
             "## Per condition (means over seeds)", "", *_condition_table(rows), "",
             "## Where the eyes went (per trial; shares over all trials)", "", *_gaze_table(rows), "",
             "## Reward against round robin, seed by seed", "", *_paired_table(rows), "",
+            "## Container loops: what the gaze did while an arm looped (sums over seeds)", "",
+            *_container_table(rows), "",
             "## What each search point's view shows (projection geometry, a lone object or container)", "",
             *_coverage_table(sorted(set(fovs) | set(args.coverage_fovs))), "",
             "## The default model against each matched one (weighted by the matched model's counts)", "",

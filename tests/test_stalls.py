@@ -5,6 +5,7 @@ from gazedrake.experiment.stalls import (
     LOOP_LENGTH,
     REACH_LOOP_LENGTH,
     arm_stalls,
+    container_loop_looks,
     markdown_stalls,
     reach_loop,
 )
@@ -56,3 +57,24 @@ def test_the_table_counts_the_trials_of_each_condition():
         {"longest_container_run": 4, "longest_held_idle": 0.0, "longest_reach_loop": REACH_LOOP_LENGTH + 5},
         {"longest_container_run": 1, "longest_held_idle": 70.0, "longest_reach_loop": 2}]})
     assert f"| zero, reward, 1 cm | 2 | 1 | 4 | 1 | 70 | 1 | {REACH_LOOP_LENGTH + 5} |" in table
+
+
+def _look(time, fixation, entity, seen, estimates):
+    return [{"time": time, "event": "decision", "entity": entity},
+            {"time": time, "event": "fixation_start", "fixation": fixation},
+            {"time": time + 0.5, "event": "fixation", "fixation": fixation, "seen": seen},
+            {"time": time + 0.5, "event": "observation", "fixation": fixation, "estimates": estimates}]
+
+
+def test_the_looks_of_a_container_loop_count_its_container_blobs_and_the_estimates_made_of_them():
+    loop = [{**_start(2.0 * k, "right", "moveToContainer"), "target": 0} for k in range(LOOP_LENGTH + 1)]
+    short = [{**_start(2.0 * k, "left", "moveToContainer"), "target": 1} for k in range(LOOP_LENGTH - 1)]
+    ended = [{**_start(2.0 * (LOOP_LENGTH + 1), "right", "releaseObject"), "target": 0}]
+    looks = (_look(1.0, 1, 0, [0, 3], {}) + _look(3.0, 2, 0, [0], {"0": [0.24, -0.24]})
+             + _look(4.5, 3, 1, [1], {"1": [0.24, 0.24]}) + _look(5.0, 4, 0, [], {})
+             + _look(9.0, 5, 0, [0], {}))                      # after the loop ended
+    events = sorted(loop + short + ended + looks, key=lambda e: e["time"])
+    assert container_loop_looks(events) == {"loops": 1, "seconds": 2.0 * (LOOP_LENGTH + 1), "looks": 4,
+                                            "at_container": 3, "blob_seen": 2, "estimates": 1}
+    other_target = [{**e, "target": 1} if e["time"] == 4.0 else e for e in events]
+    assert container_loop_looks(other_target)["loops"] == 0   # a run to another container breaks it

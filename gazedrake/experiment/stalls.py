@@ -77,6 +77,57 @@ def reach_loop(events, arm: str) -> int:
     return longest
 
 
+def container_loop_looks(events) -> dict:
+    """What the gaze did during one trial's container loops: the loops
+    (``LOOP_LENGTH`` or more moveToContainer to one container in a row,
+    each lasting until the arm's next other option), their seconds, the
+    looks commanded then, those at the looping container, the images of
+    those looks that held its blob, and the estimates of it the
+    triangulator made from them. A blob seen and no estimate made is one
+    the triangulator dropped (cut by the image border)."""
+    windows = []
+    for arm in sorted({e["arm"] for e in events if e["event"] == "option_start"}):
+        starts = [e for e in events if e["event"] == "option_start" and e["arm"] == arm]
+        run = []
+        for start in [*starts, None]:
+            if start is not None and start["option"] == "moveToContainer" and (
+                    not run or start["target"] == run[0]["target"]):
+                run.append(start)
+                continue
+            if len(run) >= LOOP_LENGTH:
+                end = start["time"] if start is not None else events[-1]["time"]
+                windows.append((run[0]["time"], end, run[0]["target"]))
+            run = [start] if start is not None and start["option"] == "moveToContainer" else []
+    looks = _looks(events)
+    counts = {"loops": len(windows), "seconds": sum(end - begin for begin, end, _ in windows),
+              "looks": 0, "at_container": 0, "blob_seen": 0, "estimates": 0}
+    for begin, end, container in windows:
+        during = [look for look in looks if begin <= look["time"] < end]
+        at = [look for look in during if look["entity"] == container]
+        counts["looks"] += len(during)
+        counts["at_container"] += len(at)
+        counts["blob_seen"] += sum(container in look["seen"] for look in at)
+        counts["estimates"] += sum(str(container) in look["estimates"] for look in at)
+    return counts
+
+
+def _looks(events) -> list[dict]:
+    """Each commanded look: when it was commanded, the entity it was for
+    (-1: a search), the entities its image held and the estimates made."""
+    looks, by_fixation, pending = [], {}, None
+    for event in events:
+        if event["event"] == "decision":
+            pending = {"time": event["time"], "entity": event["entity"], "seen": [], "estimates": {}}
+        elif event["event"] == "fixation_start" and pending is not None:
+            by_fixation[event["fixation"]], pending = pending, None
+            looks.append(by_fixation[event["fixation"]])
+        elif event["event"] == "fixation" and event["fixation"] in by_fixation:
+            by_fixation[event["fixation"]]["seen"] = event["seen"]
+        elif event["event"] == "observation" and event["fixation"] in by_fixation:
+            by_fixation[event["fixation"]]["estimates"] = event["estimates"]
+    return looks
+
+
 def stalls_by_condition(rows, log_dir: Path) -> dict:
     """``{"level, condition, S cm": [arm_stalls of each logged trial]}``
     over the good rows whose log is in ``log_dir``."""
