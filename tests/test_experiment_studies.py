@@ -458,6 +458,16 @@ def test_fig5_then_hand_eye_from_its_logs(tmp_path, capsys, monkeypatch):
     assert (tmp_path / "out" / "summary.md").exists()   # fig5's, kept
 
 
+def test_the_learnt_study_runs_from_the_command_and_writes_its_family(tmp_path):
+    assert _script().main([
+        "--study", "learnt", "--strategies", "learnt", "random", "--sensitivities", "0.01", "--trials", "2",
+        "--duration", "6", "--workers", "1", "--no-progress", "--output", str(tmp_path / "out"),
+        "--results", str(tmp_path / "learnt")]) == 0
+    summary = (tmp_path / "learnt" / "summary.md").read_text()
+    assert "family of 1 comparisons" in summary and "(the focal strategies, learnt, against" in summary
+    assert "learnt, against" in (tmp_path / "out" / "summary.md").read_text()   # the run's own summary too
+
+
 def test_a_map_without_its_models_names_them_and_exit_code_2(tmp_path,
                                                              capsys):
     code = _script().main(["--study", "map", "--noises", "0.123",

@@ -81,7 +81,7 @@ class Study:
     """The folder under out/experiments it writes (default its name)."""
 
     summary_name: str = "summary.md"
-    focal: dict | None = None
+    focal: dict | None = dc.field(default=None, compare=False)
     """The family of its tests (``statistics.family_tests``' ``focal``;
     None: ``statistics.FOCAL_COMPARISONS``)."""
 
