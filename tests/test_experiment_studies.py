@@ -423,6 +423,13 @@ def test_the_learnt_studys_family_is_each_play_of_the_policy_against_each_other_
     found = {(t["reference"], t["sensitivity"]) for t in tests if t["p_holm"] < 0.05}
     assert found == {("learnt", 0.01), ("learnt_greedy", 0.02)}
     assert all(t["mean_difference"] < -3 for t in tests if (t["reference"], t["sensitivity"]) == ("learnt", 0.01))
+    from gazedrake.experiment.figures import paper_figure
+    from gazedrake.experiment.statistics import condition_stats
+    zero = [r for r in studies.with_uncharged_copies(_learnt_rows()) if r["level"] == "zero"]
+    figure = paper_figure(condition_stats(zero), [t for t in tests if t["level"] == "zero"], "synthetic")
+    assert "learnt differs from it" in figure.axes[0].get_title()
+    stars = [text for text in figure.axes[0].texts if text.get_text() in ("*", "**")]
+    assert len(stars) == 4          # above the four others at 1 cm: the first focal strategy's tests only
 
 
 # --- the script: fig5 then hand_eye on its logs ----------------------------

@@ -46,15 +46,17 @@ def _legend_below(fig, ax, fontsize=8):
 def paper_figure(stats, tests, title: str):
     """Fig. 5 style: mean objects placed per condition, grouped by
     sensitivity, with 95% CI error bars; stars mark a Holm-corrected
-    Welch p (``p_holm`` of ``statistics.family_tests``) < 0.05 of reward
-    against that condition. Returns the matplotlib figure."""
+    Welch p (``p_holm`` of ``statistics.family_tests``) < 0.05 of the
+    study's first focal strategy (the first test's reference: reward in
+    Fig. 5) against that condition. Returns the matplotlib figure."""
     plt = _pyplot()
     sensitivities = sorted({e["sensitivity"] for e in stats})
     conditions = condition_order({e["condition"] for e in stats})
     colours = _colours(conditions)
     by = {(e["sensitivity"], e["condition"]): e for e in stats}
+    reference = tests[0]["reference"] if tests else "reward"
     p = {(t["sensitivity"], t["condition"]): t["p_holm"] for t in tests
-         if t["reference"] == "reward"}
+         if t["reference"] == reference}
     width = 0.8 / len(conditions)
     fig, ax = plt.subplots(
         figsize=(max(6.0, 1.2 + 0.55 * len(conditions)
@@ -87,7 +89,7 @@ def paper_figure(stats, tests, title: str):
                         for s in sensitivities])
     ax.set_ylabel("objects correctly placed per trial\n(mean, 95% CI)")
     ax.set_ylim(0, top * 1.08 + 0.5)
-    ax.set_title(f"{title}\n* / ** above a bar: reward differs from it\n"
+    ax.set_title(f"{title}\n* / ** above a bar: {reference} differs from it\n"
                  "(two-tailed Welch t-test, Holm-corrected p < 0.05 / 0.01)",
                  fontsize=9)
     ax.grid(axis="y", alpha=0.3)

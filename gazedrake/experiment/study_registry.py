@@ -203,8 +203,8 @@ def _fig5_results(rows, request, output, trials) -> Path:
 
 def _learnt_results(rows, request, output, trials) -> Path:
     folder = study("learnt").results_folder(request)
-    studies.write_fig5(rows, folder, f"The learnt gaze policy against the model-based gaze "
-                       f"({_length(request, trials)}, {study_specs.LEARNT_DETECTOR} detector)",
+    studies.write_fig5(rows, folder, f"The learnt gaze policy ({_length(request, trials)}, "
+                       f"{study_specs.LEARNT_DETECTOR} detector)",
                        trial_csv=output is not None, focal=study_specs.LEARNT_FAMILY)
     return folder
 
