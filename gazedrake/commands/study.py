@@ -41,12 +41,13 @@ results/<study>):
                    deterministic per-strategy decision time; its summary
                    also tests each strategy's value-chosen goals against
                    its nearest ones.
-    learnt         the learnt gaze policy ("learnt") against reward,
+    learnt         the learnt gaze policy, played as trained ("learnt")
+                   and by its argmax ("learnt_greedy"), against reward,
                    reward_horizon, random and round_robin (or --strategies)
                    at 1 and 2 cm, 15 trials of 300 s, under zero decision
                    time and the paper's charge, with the projection
-                   detector it was trained on; its family of tests is the
-                   learnt policy against each of the others.
+                   detector it was trained on; its family of tests is each
+                   play against each of the others.
 
 Other studies (their files stay in the output folder):
     paper          the paper's comparison (section III, Fig. 5): reward,
