@@ -198,19 +198,13 @@ class LearntPolicy:
     def __call__(self, observation: dict, action_mask: np.ndarray) -> int:
         """The valid action of largest logit (``action_mask`` nonzero for
         the valid ones)."""
-        valid = np.asarray(action_mask).astype(bool)
-        if not valid.any():
-            raise ValueError("no valid action: the mask is all zeros")
-        return int(np.argmax(np.where(valid, self.logits(observation), -np.inf)))
+        return int(np.argmax(self._masked_logits(observation, action_mask)))
 
     def probabilities(self, observation: dict, action_mask: np.ndarray) -> np.ndarray:
         """(actions,) the policy's action distribution: the softmax of the
         logits over the valid actions, zero on the masked ones, as
         MaskablePPO samples it in training."""
-        valid = np.asarray(action_mask).astype(bool)
-        if not valid.any():
-            raise ValueError("no valid action: the mask is all zeros")
-        logits = np.where(valid, self.logits(observation), -np.inf)
+        logits = self._masked_logits(observation, action_mask)
         weights = np.exp(logits - logits.max())
         return weights / weights.sum()
 
@@ -218,6 +212,13 @@ class LearntPolicy:
         """A valid action drawn from ``probabilities`` with ``rng``."""
         probabilities = self.probabilities(observation, action_mask)
         return int(rng.choice(probabilities.size, p=probabilities))
+
+    def _masked_logits(self, observation: dict, action_mask: np.ndarray) -> np.ndarray:
+        """The logits, -inf on the masked actions; ValueError if none is valid."""
+        valid = np.asarray(action_mask).astype(bool)
+        if not valid.any():
+            raise ValueError("no valid action: the mask is all zeros")
+        return np.where(valid, self.logits(observation), -np.inf)
 
     def _refuse_observation(self, key: str, got: tuple, expected: tuple):
         raise ValueError(f"gaze policy {self.path} was trained on {key} of shape {expected}, this trial's is "

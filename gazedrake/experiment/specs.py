@@ -179,7 +179,6 @@ class ConditionGrid:
                 for strategy in strategies or GOALS_STRATEGIES
                 for s in self._specs(strategy, strategy, [timing, task], GOALS_FACTOR, level)]
 
-
     def learnt(self, strategies=None) -> list[TrialSpec]:
         """The learnt gaze policy against the model-based strategies and the
         paper's baselines (``LEARNT_STUDY_STRATEGIES``, or ``strategies``):

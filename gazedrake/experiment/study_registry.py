@@ -163,22 +163,15 @@ def _sweep_specs(build: Callable[[ConditionGrid, tuple], list[TrialSpec]], defau
 
 
 def _fig5_specs(request: StudyRequest, _fov) -> list[TrialSpec]:
-    return ConditionGrid(sensitivities=tuple(request.sensitivities or PAPER_SENSITIVITIES),
-                         trials=request.trials, base_seed=request.seed,
-                         duration=request.duration).fig5(request.decision_times, request.strategies,
-                                                         oracle=not request.no_oracle)
+    return request.grid().fig5(request.decision_times, request.strategies, oracle=not request.no_oracle)
 
 
 def _goals_specs(request: StudyRequest, _fov) -> list[TrialSpec]:
-    return ConditionGrid(sensitivities=tuple(request.sensitivities or PAPER_SENSITIVITIES),
-                         trials=request.trials, base_seed=request.seed,
-                         duration=request.duration).goals(request.strategies)
+    return request.grid().goals(request.strategies)
 
 
 def _learnt_specs(request: StudyRequest, _fov) -> list[TrialSpec]:
-    return ConditionGrid(sensitivities=tuple(request.sensitivities or PAPER_SENSITIVITIES),
-                         trials=request.trials, base_seed=request.seed,
-                         duration=request.duration).learnt(request.strategies)
+    return request.grid().learnt(request.strategies)
 
 
 def _map_specs(request: StudyRequest, base_fov) -> list[TrialSpec]:
@@ -205,7 +198,7 @@ def _learnt_results(rows, request, output, trials) -> Path:
     folder = study("learnt").results_folder(request)
     studies.write_fig5(rows, folder, f"The learnt gaze policy ({_length(request, trials)}, "
                        f"{study_specs.LEARNT_DETECTOR} detector)",
-                       trial_csv=output is not None, focal=study_specs.LEARNT_FAMILY)
+                       trial_csv=output is not None, focal=study("learnt").focal)
     return folder
 
 
