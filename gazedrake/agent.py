@@ -221,6 +221,45 @@ def container_views(scenario, points) -> dict:
             for side, place in container_places(scenario).items()}
 
 
+class ContainerViewTest:
+    """Whether the view of each fixation holds a container's box whole, for
+    many places of the box: its eight corners, projected through the eye
+    pose that fixation takes (the head angles solved for it), at least a
+    pixel inside the image, as the triangulator needs a blob clear of the
+    border. Eye poses are kept per fixation point."""
+
+    _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+
+    def __init__(self, scenario):
+        camera = scenario.camera
+        self._intrinsics = intrinsics_from_camera_config(camera)
+        self._width, self._height = camera.width, camera.height
+        self._half = np.asarray(CONTAINER_SIZE, float) / 2
+        self._poses = {}
+
+    def _camera_from_world(self, point) -> np.ndarray:
+        key = tuple(np.round(point, 6))
+        if key not in self._poses:
+            self._poses[key] = np.linalg.inv(eye_pose_world(solve_head_angles(np.asarray(point, float))))
+        return self._poses[key]
+
+    def __call__(self, fixations, centres) -> np.ndarray:
+        """(C, K): whether fixation c's view holds the box at centre k whole."""
+        corners = np.asarray(centres, float)[:, None, :] + self._CORNERS * self._half      # (K, 8, 3)
+        k = self._intrinsics
+        seen = np.empty((len(fixations), len(corners)), dtype=bool)
+        for c, point in enumerate(fixations):
+            X_CW = self._camera_from_world(point)
+            p = corners @ X_CW[:3, :3].T + X_CW[:3, 3]
+            z = p[..., 2]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                u = k.fx * p[..., 0] / z + k.cx
+                v = k.fy * p[..., 1] / z + k.cy
+            inside = (z > 0) & (u >= 1) & (u <= self._width - 2) & (v >= 1) & (v <= self._height - 2)
+            seen[c] = inside.all(axis=1)
+        return seen
+
+
 def spawn_regions(scenario, scene) -> dict:
     """Side -> the centres (K, 3) of the equal cells that tile its spawn
     region (``task_model.spawn_cells``): where the robot expects new objects."""
@@ -243,7 +282,8 @@ def _strategy(shared: _Shared):
         scenario=scenario, arm=shared.arm_model,
         model=shared.observation_model, search_points=shared.search_points,
         spawn_regions=spawn_regions(scenario, scene),
-        container_views=container_views(scenario, shared.search_points))
+        container_views=container_views(scenario, shared.search_points),
+        container_view_test=ContainerViewTest(scenario))
 
 
 def _add_arbiter(builder, shared: _Shared, beliefs, choosers):

@@ -135,6 +135,11 @@ class GazeProblem:
     table_centre_y: float = 0.0
     """y of the table's centre line (m): an object whose belief mean lies on
     an arm's side of it is a goal of that arm (``sprague_ballard``)."""
+    container_view_test: Callable | None = None
+    """(fixations (C, 3), box centres (K, 3)) -> (C, K) whether each view holds
+    a container's box whole (``agent.ContainerViewTest``); None: a
+    container is seen where the sphere that holds it is in view about its
+    belief's mean (``entity_in_view``)."""
 
     def __post_init__(self) -> None:
         normalised = {
@@ -200,6 +205,20 @@ class GazeProblem:
                                                  self.fov_y_deg, self.aspect, radius)
         return seen
 
+    def seen_probability(self, entity_id: int) -> np.ndarray:
+        """(C,): the probability that each candidate's look shows the entity
+        whole, over its belief: for a container, the share of its belief's
+        mass (``VIEW_TEST_PARTICLES`` of its particles, resampled
+        systematically) whose box a view holds whole
+        (``container_view_test``); otherwise 1 where ``sees``, else 0."""
+        belief = self.belief(entity_id)
+        if self.container_view_test is None or entity_id >= OBJECT_ENTITY_START:
+            return self.sees(entity_id).astype(float)
+        positions = (np.arange(VIEW_TEST_PARTICLES) + 0.5) / VIEW_TEST_PARTICLES
+        indices = np.minimum(np.searchsorted(np.cumsum(belief.weights), positions), len(belief.weights) - 1)
+        centres = np.column_stack([belief.particles[indices], np.full(indices.size, belief.height)])
+        return self.container_view_test(self.candidates, centres).mean(axis=1)
+
     def sees(self, entity_id: int) -> np.ndarray:
         """(C,): which candidates see ``entity_id``."""
         return self.entity_in_view[:, self.entity_ids == entity_id].any(axis=1)
@@ -253,6 +272,9 @@ class GazeProblem:
                 for side, staleness in self.search_staleness.items()}
 
 
+VIEW_TEST_PARTICLES = 32
+"""Particles of a container's belief that ``seen_probability`` tests."""
+
 SEARCH_LOOP_START = 1_000_000_000
 """Loop key of the first search point: the search points follow every entity."""
 
@@ -284,11 +306,14 @@ Imagination = Callable[[GazeProblem, ArmOutlook, EntityBelief, float], np.ndarra
 
 
 def observed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief, current: float) -> np.ndarray:
-    """Eq. 8 with the observation model; the entity counts wherever it is in view."""
-    in_view = problem.sees(belief.entity_id)
-    return gv.fixation_values(problem.q, arm, belief, problem.candidates, problem.model,
-                              problem.n_observations, problem.success.for_side(arm.side), problem.rng, in_view,
-                              current)
+    """Eq. 8 with the observation model, each look's imagined sighting
+    weighed by the probability that it shows the entity whole
+    (``seen_probability``); a look that shows it not leaves V^o."""
+    seen = problem.seen_probability(belief.entity_id)
+    values = gv.fixation_values(problem.q, arm, belief, problem.candidates, problem.model,
+                                problem.n_observations, problem.success.for_side(arm.side), problem.rng, seen > 0,
+                                current)
+    return np.where(seen == 1.0, values, current + seen * (values - current))
 
 
 def fully_informed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,

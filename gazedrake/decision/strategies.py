@@ -214,7 +214,7 @@ class ProblemStrategy:
     (``agent.container_views``)."""
 
     def __init__(self, *, scenario, arm: ArmModel, model, search_points,
-                 spawn_regions, container_views):
+                 spawn_regions, container_views, container_view_test=None):
         self._strategy = strategy_entry(scenario.arbiter.strategy).build()
         self._scenario = scenario
         self._arm = arm
@@ -222,6 +222,7 @@ class ProblemStrategy:
         self._search_points = search_points
         self._spawn_regions = spawn_regions
         self._container_views = container_views
+        self._container_view_test = container_view_test
 
     @property
     def deliberates(self) -> bool:
@@ -241,7 +242,8 @@ class ProblemStrategy:
             search_points=self._search_points,
             spawn_staleness={side: v for side, v in inputs.spawn_unseen.items() if side in sides},
             spawn_regions={side: r for side, r in self._spawn_regions.items() if side in sides},
-            container_views=self._container_views, eye_position=inputs.eye_position,
+            container_views=self._container_views, container_view_test=self._container_view_test,
+            eye_position=inputs.eye_position,
             q=arm.q, model=self._model,
             rng=stream_rng(s.random_seed, "arbiter", inputs.decision_count),
             fov_y_deg=s.camera.focal.y, aspect=s.camera.width / s.camera.height,
