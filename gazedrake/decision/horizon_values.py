@@ -189,11 +189,14 @@ def look_values(problem, decisions: list[GatedDecision], candidates: np.ndarray,
     """Sum over ``decisions`` of gamma**delay times each decision's gain, for
     the candidate indices ``candidates`` (K,) of ``problem`` (a
     ``gaze_strategies.GazeProblem``): 0 where a candidate does not see the
-    decision's entity."""
+    decision's entity, and each gain weighed by the probability that the
+    look shows the entity whole (``seen_probability``: a look that does
+    not changes nothing, so its gain is 0)."""
     candidates = np.asarray(candidates, dtype=int)
     values = np.zeros(candidates.size)
     for decision in decisions:
-        seeing = np.flatnonzero(problem.sees(decision.entity_id)[candidates])
+        seen = problem.seen_probability(decision.entity_id)[candidates]
+        seeing = np.flatnonzero(seen > 0)
         if seeing.size == 0:
             continue
         belief = problem.belief(decision.entity_id)
@@ -203,7 +206,7 @@ def look_values(problem, decisions: list[GatedDecision], candidates: np.ndarray,
                                problem.rng,
                                diffusion.sigmas(belief, problem.time, decision.delay),
                                problem.repeat_weights(decision.entity_id)[looks])
-        values[seeing] += problem.discount**decision.delay * gains
+        values[seeing] += problem.discount**decision.delay * seen[seeing] * gains
     return values
 
 
