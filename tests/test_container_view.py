@@ -8,6 +8,9 @@ import pytest
 from test_gaze_strategies import TO_RELEASE, _belief, _problem
 
 from gazedrake.agent import ContainerViewTest
+from gazedrake.decision import gaze_values as gv
+from gazedrake.decision import horizon_values as hv
+from gazedrake.decision.gaze_strategies import observed_values, uncertainty_reductions
 from gazedrake.experiment.specs import TrialSpec, build_scenario
 from gazedrake.messages import ArmOutlook
 from gazedrake.perception.detection.projection import box_seen_whole
@@ -50,3 +53,52 @@ def test_a_look_at_an_uncertain_container_at_a_narrow_view_promises_a_sighting_o
     assert sphere.seen_probability(0)[own_look] == 1.0
     assert 0.0 < boxed.seen_probability(0)[own_look] < 0.9
     assert np.array_equal(sphere.seen_probability(0), sphere.sees(0).astype(float))
+
+
+def _half_seen(fixations, centres):
+    """A view test that holds the box whole for the first half of its places, from every fixation."""
+    seen = np.zeros((len(fixations), len(centres)), dtype=bool)
+    seen[:, : len(centres) // 2] = True
+    return seen
+
+
+def _all_seen(fixations, centres):
+    return np.ones((len(fixations), len(centres)), dtype=bool)
+
+
+def _container_decision_problems(q, model):
+    """The same decision twice, seeded alike: the container seen whole from
+    every view, and seen whole for half of its belief's mass."""
+    container = _belief(0, (0.3, -0.28), 0.015, kind="container")
+    arm = ArmOutlook("right", TO_RELEASE, 0, decision_at=10.0 + 2.0)
+    return [_problem(q, model, [arm], [container], diffusion_std=0.0, container_view_test=test)
+            for test in (_all_seen, _half_seen)]
+
+
+def test_a_look_seen_whole_half_the_time_is_worth_half_its_gain_to_every_imagining_strategy(q, model):
+    """A look the border cuts changes nothing, so each strategy's expected
+    gain of a look is p times the gain of a look that shows the entity
+    whole: eq. 8's V^o + p (V^p - V^o), reward_horizon's unbiased gain, and
+    the uncertainty reduction."""
+    whole, half = _container_decision_problems(q, model)
+    np.testing.assert_array_equal(half.seen_probability(0)[whole.sees(0)], 0.5)
+    arm = whole.arms[0]
+    current = gv.current_value(q, arm, whole.belief(0), whole.success.for_side("right"))
+    v_whole = observed_values(whole, arm, whole.belief(0), current)
+    v_half = observed_values(half, arm, half.belief(0), current)
+    assert (v_whole - current).max() > 0.005
+    np.testing.assert_allclose(v_half - current, 0.5 * (v_whole - current), atol=1e-12)
+
+    whole, half = _container_decision_problems(q, model)
+    decisions = hv.gated_decisions(arm, whole.time, whole.fixation_cycle_time)
+    diffusion = hv.Diffusion(0.0, 3.0, whole.fixation_cycle_time)
+    candidates = np.arange(whole.candidates.shape[0])
+    g_whole = hv.look_values(whole, decisions, candidates, diffusion)
+    g_half = hv.look_values(half, decisions, candidates, diffusion)
+    assert g_whole.max() > 0.01
+    np.testing.assert_allclose(g_half, 0.5 * g_whole, atol=1e-12)
+
+    whole, half = _container_decision_problems(q, model)
+    r_whole, r_half = uncertainty_reductions(whole), uncertainty_reductions(half)
+    assert r_whole[whole.sees(0)].min() > 0.0
+    np.testing.assert_allclose(r_half, 0.5 * r_whole, atol=1e-15)

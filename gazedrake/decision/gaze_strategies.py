@@ -486,11 +486,14 @@ class StaticStrategy:
 
 
 def uncertainty_reductions(problem: GazeProblem) -> np.ndarray:
-    """Expected reduction of trace(cov) per candidate (C,), see the module docstring."""
+    """Expected reduction of trace(cov) per candidate (C,), see the module
+    docstring; each entity's weighed by the probability that the look shows
+    it whole (``seen_probability``), as a cut view reduces nothing."""
     reductions = np.zeros(problem.candidates.shape[0])
-    for k, belief in enumerate(problem.beliefs):
-        reductions += gv.uncertainty_reduction(belief, problem.candidates, problem.model,
-                                               problem.n_observations, problem.rng, problem.entity_in_view[:, k])
+    for belief in problem.beliefs:
+        seen = problem.seen_probability(belief.entity_id)
+        reductions += seen * gv.uncertainty_reduction(belief, problem.candidates, problem.model,
+                                                      problem.n_observations, problem.rng, seen > 0)
     p_new = problem.p_new()
     for side, region in problem.spawn_regions.items():
         reductions[len(problem.beliefs):] += np.where(problem.coverage[side], p_new[side] * spawn_spread(region), 0.0)
