@@ -226,7 +226,7 @@ class ContainerViewTest:
     many places of the box: its eight corners, projected through the eye
     pose that fixation takes (the head angles solved for it), at least a
     pixel inside the image, as the triangulator needs a blob clear of the
-    border. Eye poses are kept per fixation point."""
+    border."""
 
     _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
 
@@ -235,13 +235,6 @@ class ContainerViewTest:
         self._intrinsics = intrinsics_from_camera_config(camera)
         self._width, self._height = camera.width, camera.height
         self._half = np.asarray(CONTAINER_SIZE, float) / 2
-        self._poses = {}
-
-    def _camera_from_world(self, point) -> np.ndarray:
-        key = tuple(np.round(point, 6))
-        if key not in self._poses:
-            self._poses[key] = np.linalg.inv(eye_pose_world(solve_head_angles(np.asarray(point, float))))
-        return self._poses[key]
 
     def __call__(self, fixations, centres) -> np.ndarray:
         """(C, K): whether fixation c's view holds the box at centre k whole."""
@@ -249,7 +242,7 @@ class ContainerViewTest:
         k = self._intrinsics
         seen = np.empty((len(fixations), len(corners)), dtype=bool)
         for c, point in enumerate(fixations):
-            X_CW = self._camera_from_world(point)
+            X_CW = _camera_from_world(tuple(map(float, point)))
             p = corners @ X_CW[:3, :3].T + X_CW[:3, 3]
             z = p[..., 2]
             with np.errstate(divide="ignore", invalid="ignore"):
@@ -258,6 +251,15 @@ class ContainerViewTest:
             inside = (z > 0) & (u >= 1) & (u <= self._width - 2) & (v >= 1) & (v <= self._height - 2)
             seen[c] = inside.all(axis=1)
         return seen
+
+
+@functools.lru_cache(maxsize=1024)
+def _camera_from_world(point: tuple) -> np.ndarray:
+    """The camera-from-world transform (4, 4) of the eye pose that fixates
+    ``point``: the head solve is most of a container view test's cost, and
+    the candidates (search points, belief means between sightings) repeat
+    from decision to decision; bounded, as the means move."""
+    return np.linalg.inv(eye_pose_world(solve_head_angles(np.asarray(point, float))))
 
 
 def spawn_regions(scenario, scene) -> dict:
