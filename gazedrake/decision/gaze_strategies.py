@@ -313,7 +313,7 @@ def observed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,
     values = gv.fixation_values(problem.q, arm, belief, problem.candidates, problem.model,
                                 problem.n_observations, problem.success.for_side(arm.side), problem.rng, seen > 0,
                                 current)
-    return np.where(seen == 1.0, values, current + seen * (values - current))
+    return np.where(seen == 1.0, values, current + seen * (values - current))   # V^p itself where p = 1
 
 
 def fully_informed_values(problem: GazeProblem, arm: ArmOutlook, belief: EntityBelief,

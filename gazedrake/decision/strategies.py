@@ -211,7 +211,9 @@ class ProblemStrategy:
     candidate fixations, ``spawn_regions`` side -> its cells' centres,
     ``container_views`` side -> (S,) whether each search point's view
     holds the usual place of that side's container whole
-    (``agent.container_views``)."""
+    (``agent.container_views``), ``container_view_test`` whether a view
+    holds a container's box whole (``agent.ContainerViewTest``; None: the
+    sphere test about the belief's mean)."""
 
     def __init__(self, *, scenario, arm: ArmModel, model, search_points,
                  spawn_regions, container_views, container_view_test=None):
