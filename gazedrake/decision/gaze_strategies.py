@@ -211,13 +211,22 @@ class GazeProblem:
         mass (``VIEW_TEST_PARTICLES`` of its particles, resampled
         systematically) whose box a view holds whole
         (``container_view_test``); otherwise 1 where ``sees``, else 0."""
-        belief = self.belief(entity_id)
         if self.container_view_test is None or entity_id >= OBJECT_ENTITY_START:
             return self.sees(entity_id).astype(float)
+        return self._container_seen_probabilities[entity_id]
+
+    @functools.cached_property
+    def _container_seen_probabilities(self) -> dict:
+        """Container entity id -> (C,) ``seen_probability``, once per
+        decision: a strategy asks for it per arm and per gated decision."""
         positions = (np.arange(VIEW_TEST_PARTICLES) + 0.5) / VIEW_TEST_PARTICLES
-        indices = np.minimum(np.searchsorted(np.cumsum(belief.weights), positions), len(belief.weights) - 1)
-        centres = np.column_stack([belief.particles[indices], np.full(indices.size, belief.height)])
-        return self.container_view_test(self.candidates, centres).mean(axis=1)
+        probabilities = {}
+        for belief in self.beliefs:
+            if belief.entity_id < OBJECT_ENTITY_START:
+                indices = np.minimum(np.searchsorted(np.cumsum(belief.weights), positions), len(belief.weights) - 1)
+                centres = np.column_stack([belief.particles[indices], np.full(indices.size, belief.height)])
+                probabilities[belief.entity_id] = self.container_view_test(self.candidates, centres).mean(axis=1)
+        return probabilities
 
     def sees(self, entity_id: int) -> np.ndarray:
         """(C,): which candidates see ``entity_id``."""
